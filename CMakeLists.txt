@@ -1,0 +1,85 @@
+cmake_minimum_required(VERSION 3.18)
+project(stlgame VERSION 0.1.0 LANGUAGES CXX)
+
+# stlgame: Signal Temporal Logic games solved by fictitious self-play (L4DC 2025).
+# Layers, each depending only on the ones before it (docs/architecture.md):
+#   stlgame_core (stlgame/) -> stlgame_envs (envs/) -> stlgame_policies (policies/)
+#   -> stlgame_trainers (trainers/) -> the `stlgame` executable (apps/).
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(STLGAME_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(STLGAME_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)
+option(STLGAME_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# Everything comes from Debian packages (third_party/README.md); nothing is downloaded.
+find_package(Torch REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_compile_options(-Wall -Wextra)
+if(STLGAME_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# libtorch headers dominate compile time: one precompiled header, reused by every target.
+# A PCH is only used when the compile flags match, so each PCH target links the packages
+# whose interface flags (GFLAGS_IS_A_DLL, FMT_SHARED, GTEST_HAS_PTHREAD) its users see.
+set(STLGAME_DEPS ${TORCH_LIBRARIES} fmt::fmt nlohmann_json::nlohmann_json yaml-cpp Eigen3::Eigen)
+add_library(stlgame_pch OBJECT third_party/pch.cc)
+target_link_libraries(stlgame_pch PUBLIC ${STLGAME_DEPS})
+target_precompile_headers(stlgame_pch PRIVATE <torch/torch.h>)
+add_library(stlgame_test_pch OBJECT third_party/pch.cc)
+target_link_libraries(stlgame_test_pch PUBLIC ${STLGAME_DEPS} GTest::gtest)
+target_precompile_headers(stlgame_test_pch PRIVATE <torch/torch.h>)
+
+# stlgame_use_pch(target [test]): reuse the matching precompiled header.
+function(stlgame_use_pch target)
+  if(ARGC GREATER 1)
+    target_precompile_headers(${target} REUSE_FROM stlgame_test_pch)
+  else()
+    target_precompile_headers(${target} REUSE_FROM stlgame_pch)
+  endif()
+endfunction()
+
+add_library(stlgame_core
+  stlgame/stl/formula.cc
+  stlgame/stl/parser.cc
+  stlgame/stl/robustness.cc
+  stlgame/io/csv.cc
+  stlgame/io/yaml_config.cc
+)
+
+add_library(stlgame_envs
+  envs/games.cc
+  envs/scenario.cc
+)
+target_link_libraries(stlgame_envs PUBLIC stlgame_core)
+stlgame_use_pch(stlgame_envs)
+target_include_directories(stlgame_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(stlgame_core PUBLIC ${STLGAME_DEPS})
+stlgame_use_pch(stlgame_core)
+
+add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc)
+target_link_libraries(stlgame PRIVATE stlgame_core CLI11::CLI11)
+target_compile_definitions(stlgame PRIVATE STLGAME_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+stlgame_use_pch(stlgame)
+
+if(STLGAME_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(STLGAME_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

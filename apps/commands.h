@@ -1,0 +1,14 @@
+// The `stlgame` subcommands. Each register_* adds one subcommand to the CLI11 app; the
+// callback it installs does the work through the library layers and throws UserError on
+// bad input, which main() turns into a one-line message and exit code 2.
+#pragma once
+
+namespace CLI {
+class App;
+}
+
+namespace stlgame::apps {
+
+void register_stl_command(CLI::App& app);
+
+}  // namespace stlgame::apps

@@ -1,0 +1,38 @@
+// Entry point of the `stlgame` executable: global flags, subcommand dispatch, and the one
+// place where user errors become exit code 2.
+#include <ATen/Parallel.h>
+
+#include <CLI/CLI.hpp>
+#include <iostream>
+#include <thread>
+
+#include "apps/commands.h"
+#include "stlgame/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"stlgame: Signal Temporal Logic games solved by fictitious self-play"};
+  app.require_subcommand(1);
+  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  app.add_option("--threads", threads, "intra-op (OpenMP/BLAS) threads; default: number of cores")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.parse_complete_callback([&threads]() { at::set_num_threads(threads); });
+  stlgame::apps::register_stl_command(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "error: " << e.what() << " (see --help)\n";
+    return 2;
+  } catch (const stlgame::SpecSyntaxError& e) {
+    std::cerr << "error: " << e.what() << "\n" << e.caret() << "\n";
+    return 2;
+  } catch (const stlgame::UserError& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}

@@ -1,0 +1,129 @@
+// CSV traces: strict on purpose. A researcher's trace with a stray empty cell or a "nan"
+// must be refused with the line that holds it, not turned into a silently wrong rho.
+#include "stlgame/io/csv.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "stlgame/error.h"
+
+namespace stlgame::io {
+namespace {
+
+std::string trim(const std::string& s) {
+  size_t b = 0, e = s.size();
+  while (b < e && (s[b] == ' ' || s[b] == '\t' || s[b] == '\r')) ++b;
+  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r')) --e;
+  return s.substr(b, e - b);
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> fields;
+  std::string field;
+  std::istringstream in(line);
+  while (std::getline(in, field, ',')) fields.push_back(trim(field));
+  if (!line.empty() && line.back() == ',') fields.emplace_back();
+  return fields;
+}
+
+bool valid_name(const std::string& name) {
+  if (name.empty()) return false;
+  auto alpha = [](char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; };
+  if (!alpha(name[0])) return false;
+  for (char c : name) {
+    if (!alpha(c) && !(c >= '0' && c <= '9') && c != '.') return false;
+  }
+  return true;
+}
+
+// Printable form of a field for an error message (non-ASCII bytes escaped).
+std::string shown(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s.substr(0, 40)) {
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string read_text_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw UserError("cannot open '" + path + "': " + std::strerror(errno));
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw UserError("cannot read '" + path + "'");
+  return buffer.str();
+}
+
+TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
+  std::istringstream in(text);
+  std::string line;
+  size_t line_no = 0;
+  TraceTable table;
+  bool header_seen = false;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;  // blank lines carry no sample
+    std::vector<std::string> fields = split(line);
+    if (!header_seen) {
+      std::set<std::string> seen;
+      for (size_t i = 0; i < fields.size(); ++i) {
+        if (!valid_name(fields[i])) {
+          throw UserError(source + ":" + std::to_string(line_no) + ": header field " +
+                          std::to_string(i + 1) + " '" + shown(fields[i]) +
+                          "' is not a signal name (letters, digits, '_' and '.')");
+        }
+        if (!seen.insert(fields[i]).second) {
+          throw UserError(source + ":" + std::to_string(line_no) + ": signal '" + fields[i] +
+                          "' appears twice in the header");
+        }
+      }
+      table.names = fields;
+      table.columns.assign(fields.size(), {});
+      header_seen = true;
+      continue;
+    }
+    if (fields.size() != table.names.size()) {
+      throw UserError(source + ":" + std::to_string(line_no) + ": row has " +
+                      std::to_string(fields.size()) + " fields, the header has " +
+                      std::to_string(table.names.size()));
+    }
+    for (size_t i = 0; i < fields.size(); ++i) {
+      const std::string& f = fields[i];
+      char* end = nullptr;
+      errno = 0;
+      const double v = f.empty() ? 0.0 : std::strtod(f.c_str(), &end);
+      if (f.empty() || end != f.c_str() + f.size() || errno == ERANGE) {
+        throw UserError(source + ":" + std::to_string(line_no) + ": value '" + shown(f) +
+                        "' of signal '" + table.names[i] + "' is not a number");
+      }
+      if (!std::isfinite(v)) {
+        throw UserError(source + ":" + std::to_string(line_no) + ": value '" + shown(f) +
+                        "' of signal '" + table.names[i] + "' is not finite");
+      }
+      table.columns[i].push_back(v);
+    }
+  }
+  if (!header_seen) throw UserError(source + ": the file is empty (no header row)");
+  if (table.length() == 0) throw UserError(source + ": the trace is empty (no sample rows)");
+  return table;
+}
+
+TraceTable read_trace_csv(const std::string& path) {
+  return parse_trace_csv(read_text_file(path), path);
+}
+
+}  // namespace stlgame::io

@@ -1,0 +1,154 @@
+#include "stlgame/io/yaml_config.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "stlgame/error.h"
+
+namespace stlgame::io {
+
+YamlMap::YamlMap(const YAML::Node& node, std::string path) : node_(node), path_(std::move(path)) {
+  if (node_ && !node_.IsNull() && !node_.IsMap()) {
+    throw UserError((path_.empty() ? std::string("the document") : path_) + " must be a mapping");
+  }
+}
+
+std::string YamlMap::key_path(const std::string& key) const {
+  return path_.empty() ? key : path_ + "." + key;
+}
+
+bool YamlMap::has(const std::string& key) const {
+  return node_ && node_.IsMap() && node_[key] && !node_[key].IsNull();
+}
+
+YAML::Node YamlMap::required(const std::string& key) {
+  known_.insert(key);
+  if (!has(key)) throw UserError("missing required key '" + key_path(key) + "'");
+  return node_[key];
+}
+
+YAML::Node YamlMap::node(const std::string& key) {
+  known_.insert(key);
+  return has(key) ? node_[key] : YAML::Node();
+}
+
+namespace {
+double as_number(const YAML::Node& n, const std::string& where) {
+  double v = 0;
+  try {
+    if (!n.IsScalar()) throw YAML::Exception(YAML::Mark(), "");
+    v = n.as<double>();
+  } catch (const YAML::Exception&) {
+    throw UserError("'" + where + "' must be a number");
+  }
+  if (!std::isfinite(v)) throw UserError("'" + where + "' must be finite");
+  return v;
+}
+}  // namespace
+
+double YamlMap::number(const std::string& key) { return as_number(required(key), key_path(key)); }
+
+double YamlMap::number(const std::string& key, double fallback) {
+  known_.insert(key);
+  return has(key) ? as_number(node_[key], key_path(key)) : fallback;
+}
+
+int64_t YamlMap::integer(const std::string& key) {
+  const YAML::Node n = required(key);
+  try {
+    if (!n.IsScalar()) throw YAML::Exception(YAML::Mark(), "");
+    return n.as<int64_t>();
+  } catch (const YAML::Exception&) {
+    throw UserError("'" + key_path(key) + "' must be an integer");
+  }
+}
+
+int64_t YamlMap::integer(const std::string& key, int64_t fallback) {
+  known_.insert(key);
+  return has(key) ? integer(key) : fallback;
+}
+
+std::string YamlMap::string(const std::string& key) {
+  const YAML::Node n = required(key);
+  if (!n.IsScalar()) throw UserError("'" + key_path(key) + "' must be a string");
+  return n.as<std::string>();
+}
+
+std::string YamlMap::string(const std::string& key, const std::string& fallback) {
+  known_.insert(key);
+  return has(key) ? string(key) : fallback;
+}
+
+bool YamlMap::boolean(const std::string& key, bool fallback) {
+  known_.insert(key);
+  if (!has(key)) return fallback;
+  try {
+    return node_[key].as<bool>();
+  } catch (const YAML::Exception&) {
+    throw UserError("'" + key_path(key) + "' must be true or false");
+  }
+}
+
+std::vector<double> YamlMap::numbers(const std::string& key) {
+  const YAML::Node n = required(key);
+  if (!n.IsSequence()) throw UserError("'" + key_path(key) + "' must be a list of numbers");
+  std::vector<double> out;
+  for (size_t i = 0; i < n.size(); ++i) {
+    out.push_back(as_number(n[i], key_path(key) + "[" + std::to_string(i) + "]"));
+  }
+  return out;
+}
+
+void YamlMap::finish() const {
+  if (!node_ || !node_.IsMap()) return;
+  for (const auto& kv : node_) {
+    const std::string key = kv.first.as<std::string>();
+    if (known_.count(key)) continue;
+    std::string list;
+    for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
+    throw UserError("unknown key '" + key_path(key) + "' (known keys: " + list + ")");
+  }
+}
+
+YAML::Node parse_yaml(const std::string& text, const std::string& source) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw UserError(source + ":" + std::to_string(e.mark.line + 1) + ":" +
+                    std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg);
+  }
+}
+
+void write_file_atomic(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw UserError("cannot write '" + tmp + "': " + std::strerror(errno));
+  size_t done = 0;
+  while (done < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0) {
+      const int err = errno;
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw UserError("cannot write '" + tmp + "': " + std::strerror(err));
+    }
+    done += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw UserError("cannot write '" + tmp + "': " + std::strerror(err));
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw UserError("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(err));
+  }
+}
+
+}  // namespace stlgame::io

@@ -1,0 +1,57 @@
+// Strict reading of YAML mappings: the one config mechanism of the project.
+//
+// Every read marks its key as known; finish() then refuses any key nobody read, so a
+// typo in a scenario or options file is an error that names the field, not a silently
+// ignored setting. Wrong types and out-of-range values name the full key path.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <cstdint>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace stlgame::io {
+
+class YamlMap {
+ public:
+  // `path` names this mapping in messages ("" for the document root). Throws UserError if
+  // the node is neither a mapping nor null.
+  YamlMap(const YAML::Node& node, std::string path);
+
+  bool has(const std::string& key) const;
+  // Required values (UserError if missing or of the wrong type).
+  double number(const std::string& key);
+  int64_t integer(const std::string& key);
+  std::string string(const std::string& key);
+  std::vector<double> numbers(const std::string& key);
+  YAML::Node node(const std::string& key);  // raw child, marked known
+  // Optional values keep `fallback` when the key is absent.
+  double number(const std::string& key, double fallback);
+  int64_t integer(const std::string& key, int64_t fallback);
+  std::string string(const std::string& key, const std::string& fallback);
+  bool boolean(const std::string& key, bool fallback);
+
+  // UserError for the first key that no read asked for.
+  void finish() const;
+
+  std::string key_path(const std::string& key) const;
+
+ private:
+  YAML::Node required(const std::string& key);
+  YAML::Node node_;
+  std::string path_;
+  std::set<std::string> known_;
+};
+
+// Parses YAML text; a syntax error is a UserError with the line and column.
+YAML::Node parse_yaml(const std::string& text, const std::string& source);
+
+// Writes `text` to `path` atomically: a temporary file in the same folder, flushed, then
+// renamed over the target. A failure (full disk, unwritable folder) is a UserError and
+// leaves any earlier file at `path` untouched.
+void write_file_atomic(const std::string& path, const std::string& text);
+
+}  // namespace stlgame::io
