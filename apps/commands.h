@@ -10,5 +10,6 @@ class App;
 namespace stlgame::apps {
 
 void register_stl_command(CLI::App& app);
+void register_fsp_command(CLI::App& app);
 
 }  // namespace stlgame::apps

@@ -1,0 +1,464 @@
+// `stlgame fsp`: fictitious self-play on a scenario, writing a self-contained run folder.
+//
+//   RUN/config.yaml        the resolved options (every setting, including defaults)
+//   RUN/scenario.yaml      the scenario as read
+//   RUN/policies/*.pt      every policy: ego_000 / opp_000 initial, then one BR per iteration
+//   RUN/state.json         mixture weights and the per-iteration log (what --resume reads)
+//   RUN/exploitability.csv one row per iteration
+//   RUN/summary.json       final numbers
+//   RUN/trajectories.csv   sampled trajectories of the current average profile
+//   RUN/exploitability.png, RUN/trajectories.png
+// Every file is written atomically (temp file + rename), so a kill at any moment leaves
+// each file complete or absent, and --resume continues from the last finished iteration.
+#include <ATen/ATen.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "apps/commands.h"
+#include "envs/scenario.h"
+#include "stlgame/error.h"
+#include "stlgame/io/csv.h"
+#include "stlgame/io/yaml_config.h"
+#include "trainers/best_response.h"
+#include "trainers/rollout.h"
+#include "trainers/stl_fsp.h"
+
+namespace stlgame::apps {
+namespace {
+
+using trainers::Role;
+
+// Every setting of a run. Written to RUN/config.yaml and read back by --resume.
+struct FspConfig {
+  std::string scenario;  // path as given
+  int64_t init = 0;
+  int iterations = 50;
+  std::string br = "grad";
+  uint64_t seed = 0;
+  std::string averaging = "uniform";
+  int epochs = 200;
+  double lr = 1e-3;
+  int restarts = 1;
+  bool warm_start = false;
+  std::string train_semantics = "lse";
+  double temperature = 10.0;
+  int64_t opponent_samples = 0;
+  int64_t hidden = 32;
+  std::string dtype = "float32";
+  bool parallel_brs = true;
+  int plot_samples = 12;
+
+  std::string to_yaml() const {
+    YAML::Emitter e;
+    e << YAML::BeginMap;
+    e << YAML::Key << "scenario" << YAML::Value << scenario;
+    e << YAML::Key << "init" << YAML::Value << init;
+    e << YAML::Key << "iterations" << YAML::Value << iterations;
+    e << YAML::Key << "br" << YAML::Value << br;
+    e << YAML::Key << "seed" << YAML::Value << seed;
+    e << YAML::Key << "averaging" << YAML::Value << averaging;
+    e << YAML::Key << "epochs" << YAML::Value << epochs;
+    e << YAML::Key << "lr" << YAML::Value << lr;
+    e << YAML::Key << "restarts" << YAML::Value << restarts;
+    e << YAML::Key << "warm_start" << YAML::Value << warm_start;
+    e << YAML::Key << "train_semantics" << YAML::Value << train_semantics;
+    e << YAML::Key << "temperature" << YAML::Value << temperature;
+    e << YAML::Key << "opponent_samples" << YAML::Value << opponent_samples;
+    e << YAML::Key << "hidden" << YAML::Value << hidden;
+    e << YAML::Key << "dtype" << YAML::Value << dtype;
+    e << YAML::Key << "parallel_brs" << YAML::Value << parallel_brs;
+    e << YAML::Key << "plot_samples" << YAML::Value << plot_samples;
+    e << YAML::EndMap;
+    return std::string(e.c_str()) + "\n";
+  }
+
+  static FspConfig from_yaml(const std::string& text, const std::string& source) {
+    io::YamlMap m(io::parse_yaml(text, source), "");
+    FspConfig c;
+    c.scenario = m.string("scenario");
+    c.init = m.integer("init");
+    c.iterations = static_cast<int>(m.integer("iterations"));
+    c.br = m.string("br");
+    c.seed = static_cast<uint64_t>(m.integer("seed"));
+    c.averaging = m.string("averaging");
+    c.epochs = static_cast<int>(m.integer("epochs"));
+    c.lr = m.number("lr");
+    c.restarts = static_cast<int>(m.integer("restarts"));
+    c.warm_start = m.boolean("warm_start", false);
+    c.train_semantics = m.string("train_semantics");
+    c.temperature = m.number("temperature");
+    c.opponent_samples = m.integer("opponent_samples");
+    c.hidden = m.integer("hidden");
+    c.dtype = m.string("dtype");
+    c.parallel_brs = m.boolean("parallel_brs", true);
+    c.plot_samples = static_cast<int>(m.integer("plot_samples", 12));
+    m.finish();
+    return c;
+  }
+
+  // Refuses bad settings before any work starts; each message names the flag.
+  void validate() const {
+    if (iterations < 1) throw UserError("--iterations must be >= 1");
+    if (br != "grad") {
+      throw UserError("--br '" + br + "' is not available (implemented: grad; PPO is issue 4)");
+    }
+    trainers::parse_averaging_rule(averaging);
+    if (epochs < 1) throw UserError("--epochs must be >= 1");
+    if (!(lr > 0) || !std::isfinite(lr)) throw UserError("--lr must be > 0");
+    if (restarts < 1) throw UserError("--restarts must be >= 1");
+    stl::parse_semantics(train_semantics);
+    if (!(temperature > 0) || !std::isfinite(temperature)) {
+      throw UserError("--temperature must be > 0");
+    }
+    if (opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+    if (hidden < 1) throw UserError("--hidden must be >= 1");
+    if (dtype != "float32" && dtype != "float64") {
+      throw UserError("--dtype must be float32 or float64, got '" + dtype + "'");
+    }
+    if (plot_samples < 0) throw UserError("--plot-samples must be >= 0");
+  }
+};
+
+struct FspArgs {
+  FspConfig config;
+  std::string out;
+  std::string resume;
+  bool plots = true;
+};
+
+bool is_dir(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+}
+bool exists(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0;
+}
+void make_dir(const std::string& path) {
+  if (::mkdir(path.c_str(), 0755) != 0 && !is_dir(path)) {
+    throw UserError("cannot create folder '" + path + "': " + std::strerror(errno));
+  }
+}
+
+// ---------------------------------------------------------------------------------
+// The run state on disk.
+
+nlohmann::json summary_json(const trainers::IterationSummary& s) {
+  return {{"iteration", s.iteration},         {"exploitability", s.exploitability},
+          {"gain_ego", s.gain_ego},           {"gain_opp", s.gain_opp},
+          {"br_ego_value", s.br_ego_value},   {"br_opp_value", s.br_opp_value},
+          {"average_value", s.average_value}, {"wall_seconds", s.wall_seconds},
+          {"simulated_steps", s.simulated_steps}};
+}
+
+void write_state(const std::string& dir, const trainers::FspState& state) {
+  nlohmann::json j;
+  j["ego_weights"] = state.ego_weights;
+  j["opp_weights"] = state.opp_weights;
+  j["history"] = nlohmann::json::array();
+  for (const auto& s : state.history) j["history"].push_back(summary_json(s));
+  io::write_file_atomic(dir + "/state.json", j.dump(1) + "\n");
+}
+
+trainers::FspState read_state(const std::string& dir) {
+  const std::string path = dir + "/state.json";
+  trainers::FspState state;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(path));
+    state.ego_weights = j.at("ego_weights").get<std::vector<double>>();
+    state.opp_weights = j.at("opp_weights").get<std::vector<double>>();
+    for (const auto& h : j.at("history")) {
+      trainers::IterationSummary s;
+      s.iteration = h.at("iteration").get<int>();
+      s.exploitability = h.at("exploitability").get<double>();
+      s.gain_ego = h.at("gain_ego").get<double>();
+      s.gain_opp = h.at("gain_opp").get<double>();
+      s.br_ego_value = h.at("br_ego_value").get<double>();
+      s.br_opp_value = h.at("br_opp_value").get<double>();
+      s.average_value = h.at("average_value").get<double>();
+      s.wall_seconds = h.at("wall_seconds").get<double>();
+      s.simulated_steps = h.at("simulated_steps").get<int64_t>();
+      state.history.push_back(s);
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError("'" + path + "' is not a valid run state: " + e.what());
+  }
+  if (state.ego_weights.size() != state.history.size() + 1 ||
+      state.opp_weights.size() != state.history.size() + 1) {
+    throw UserError("'" + path + "' is inconsistent: weights do not match the history");
+  }
+  return state;
+}
+
+void write_exploitability_csv(const std::string& dir, const trainers::FspState& state) {
+  std::ostringstream out;
+  out << "iteration,exploitability,gain_ego,gain_opp,br_ego_value,br_opp_value,average_value,"
+         "wall_seconds,simulated_steps,cumulative_simulated_steps\n";
+  int64_t total = 0;
+  char line[512];
+  for (const auto& s : state.history) {
+    total += s.simulated_steps;
+    std::snprintf(line, sizeof line, "%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.3f,%lld,%lld\n",
+                  s.iteration, s.exploitability, s.gain_ego, s.gain_opp, s.br_ego_value,
+                  s.br_opp_value, s.average_value, s.wall_seconds,
+                  static_cast<long long>(s.simulated_steps), static_cast<long long>(total));
+    out << line;
+  }
+  io::write_file_atomic(dir + "/exploitability.csv", out.str());
+}
+
+// Sampled trajectories of the average profile: pairs drawn by weight, rolled out once.
+void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
+                        const trainers::StlFspProblem& problem, const trainers::FspState& state,
+                        const FspConfig& config, at::TensorOptions options) {
+  if (config.plot_samples == 0) return;
+  at::NoGradGuard no_grad;
+  at::Generator gen = at::detail::createCPUGenerator(config.seed + 7);
+  const auto ego = problem.mixture(Role::kEgo, state.ego_weights);
+  const auto opp = problem.mixture(Role::kOpp, state.opp_weights);
+  const int64_t n = config.plot_samples;
+  const at::Tensor ego_rows = at::multinomial(
+      at::tensor(at::ArrayRef<double>(ego.weights), at::kDouble), n, true, gen);
+  const at::Tensor opp_rows = at::multinomial(
+      at::tensor(at::ArrayRef<double>(opp.weights), at::kDouble), n, true, gen);
+  const auto ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
+  const trainers::RolloutResult r =
+      trainers::rollout(scenario, config.init, n, {&ego_stack, ego_rows}, {&opp_stack, opp_rows},
+                        {stl::Semantics::kHard, 1.0}, options);
+  const auto pos = scenario.game->position_indices();
+  std::ostringstream out;
+  out << "sample,ego_component,opp_component,rho,t,player";
+  const char* axes[] = {"x", "y", "z"};
+  for (size_t i = 0; i < pos.size(); ++i) out << "," << axes[i];
+  out << "\n";
+  const at::Tensor ego_traj = r.ego_traj.to(at::kDouble).contiguous();
+  const at::Tensor opp_traj = r.opp_traj.to(at::kDouble).contiguous();
+  const at::Tensor rho = r.robustness.rho.to(at::kDouble).contiguous();
+  for (int64_t b = 0; b < n; ++b) {
+    for (int64_t t = 0; t < scenario.horizon; ++t) {
+      for (int p = 0; p < 2; ++p) {
+        const at::Tensor& traj = p == 0 ? ego_traj : opp_traj;
+        out << b << "," << ego_rows[b].item<int64_t>() << "," << opp_rows[b].item<int64_t>()
+            << "," << rho[b].item<double>() << "," << t << "," << (p == 0 ? "ego" : "opp");
+        for (int64_t i : pos) out << "," << traj[b][t][i].item<double>();
+        out << "\n";
+      }
+    }
+  }
+  io::write_file_atomic(dir + "/trajectories.csv", out.str());
+}
+
+void write_summary(const std::string& dir, const FspConfig& config, const trainers::FspState& state,
+                   double seconds) {
+  nlohmann::json j;
+  j["scenario"] = config.scenario;
+  j["init"] = config.init;
+  j["br"] = config.br;
+  j["seed"] = config.seed;
+  j["iterations_done"] = state.history.size();
+  j["iterations"] = config.iterations;
+  j["wall_seconds_this_session"] = seconds;
+  if (!state.history.empty()) {
+    j["final"] = summary_json(state.history.back());
+    int64_t total = 0;
+    double wall = 0;
+    for (const auto& s : state.history) total += s.simulated_steps, wall += s.wall_seconds;
+    j["total_simulated_steps"] = total;
+    j["total_wall_seconds"] = wall;
+  }
+  j["ego_weights"] = state.ego_weights;
+  j["opp_weights"] = state.opp_weights;
+  io::write_file_atomic(dir + "/summary.json", j.dump(1) + "\n");
+}
+
+void make_plots(const std::string& dir) {
+  const std::string script = std::string(STLGAME_SOURCE_DIR) + "/scripts/plot_run.py";
+  const std::string cmd = "/usr/bin/python3 '" + script + "' '" + dir + "' >/dev/null 2>&1";
+  if (std::system(cmd.c_str()) != 0) {
+    std::cerr << "warning: plotting failed (" << script << "); the CSV files are complete\n";
+  }
+}
+
+// ---------------------------------------------------------------------------------
+// Progress: a live line on a terminal, plain log lines otherwise.
+class Progress {
+ public:
+  Progress(int iterations, int epochs) : iterations_(iterations), epochs_(epochs) {
+    live_ = ::isatty(STDERR_FILENO) != 0;
+    start_ = std::chrono::steady_clock::now();
+  }
+  void begin_iteration(int k) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    iteration_ = k;
+  }
+  void on_epoch(const trainers::BrProgress& p) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto& slot = p.role == Role::kEgo ? ego_ : opp_;
+    slot = p;
+    if (live_) {
+      std::fprintf(stderr, "\r[fsp] iteration %d/%d  BR ego epoch %d/%d best %.4f  BR opp epoch "
+                           "%d/%d best %.4f   ",
+                   iteration_ + 1, iterations_, ego_.epoch, epochs_, ego_.best_value, opp_.epoch,
+                   epochs_, opp_.best_value);
+    } else if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
+      std::fprintf(stderr, "[fsp] iteration %d/%d BR %s epoch %d/%d best %.4f\n", iteration_ + 1,
+                   iterations_, trainers::to_string(p.role).c_str(), p.epoch, p.epochs,
+                   p.best_value);
+    }
+  }
+  void end_iteration(const trainers::IterationSummary& s, int done_this_session) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double eta = elapsed / done_this_session * (iterations_ - s.iteration - 1);
+    std::fprintf(stderr,
+                 "%s[fsp] iteration %d/%d  exploitability %.4f (gain ego %.4f, opp %.4f)  "
+                 "U(avg,avg) %.4f  %.1fs  ETA %.0fs\n",
+                 live_ ? "\r" : "", s.iteration + 1, iterations_, s.exploitability, s.gain_ego,
+                 s.gain_opp, s.average_value, s.wall_seconds, eta);
+  }
+
+ private:
+  int iterations_, epochs_;
+  bool live_ = false;
+  int iteration_ = 0;
+  trainers::BrProgress ego_, opp_;
+  std::mutex mutex_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+void run_fsp(FspArgs args) {
+  const bool resuming = !args.resume.empty();
+  std::string dir = resuming ? args.resume : args.out;
+  if (dir.empty()) throw UserError("give --out DIR for a new run or --resume DIR");
+  FspConfig config = args.config;
+  if (resuming) {
+    if (!exists(dir + "/config.yaml")) {
+      throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
+    }
+    const int more = config.iterations;
+    config = FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
+    if (more > config.iterations) config.iterations = more;  // --iterations may extend a run
+  }
+  config.validate();
+  const envs::Scenario scenario =
+      resuming ? envs::load_scenario(dir + "/scenario.yaml") : envs::load_scenario(config.scenario);
+  const auto dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
+  scenario.initial_states(config.init, 1, at::TensorOptions().dtype(dtype));  // range check
+  if (!resuming && exists(dir + "/state.json")) {
+    throw UserError("'" + dir + "' already holds a run; use --resume " + dir + " or a new --out");
+  }
+
+  make_dir(dir);
+  make_dir(dir + "/policies");
+  trainers::FspState state;
+  if (resuming) state = read_state(dir);
+  if (!resuming) {
+    io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
+  }
+  io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
+
+  trainers::GradientBrOptions br;
+  br.epochs = config.epochs;
+  br.lr = config.lr;
+  br.restarts = config.restarts;
+  br.warm_start = config.warm_start;
+  br.train_semantics = {stl::parse_semantics(config.train_semantics), config.temperature};
+  br.opponent_samples = config.opponent_samples;
+  br.hidden = config.hidden;
+  br.dtype = dtype;
+  const trainers::GradientBestResponse oracle(br);
+
+  Progress progress(config.iterations, config.epochs);
+  trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs,
+                                      config.hidden, dtype};
+  trainers::StlFspProblem problem(scenario, oracle, fsp_options,
+                                  dir + "/policies",
+                                  [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
+  if (resuming) {
+    problem.load_populations(state.ego_weights.size());
+    std::fprintf(stderr, "[fsp] resuming %s at iteration %d/%d\n", dir.c_str(),
+                 state.next_iteration() + 1, config.iterations);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  int done = 0;
+  trainers::FspOptions options{config.iterations, trainers::parse_averaging_rule(config.averaging)};
+  progress.begin_iteration(state.next_iteration());
+  state = trainers::run_fictitious_play(
+      problem, options, state,
+      [&](const trainers::IterationSummary& s, const trainers::FspState& st) {
+        write_state(dir, st);
+        write_exploitability_csv(dir, st);
+        ++done;
+        progress.end_iteration(s, done);
+        progress.begin_iteration(s.iteration + 1);
+        return trainers::CallbackResult::kContinue;
+      });
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  write_trajectories(dir, scenario, problem, state, config, at::TensorOptions().dtype(dtype));
+  write_summary(dir, config, state, seconds);
+  if (args.plots) make_plots(dir);
+  std::printf("run folder: %s\n", dir.c_str());
+  if (!state.history.empty()) {
+    std::printf("final exploitability: %.4f after %zu iterations\n",
+                state.history.back().exploitability, state.history.size());
+  }
+  if (args.plots) {
+    std::printf("plots: %s/exploitability.png %s/trajectories.png\n", dir.c_str(), dir.c_str());
+  }
+}
+
+}  // namespace
+
+void register_fsp_command(CLI::App& app) {
+  auto args = std::make_shared<FspArgs>();
+  FspConfig& c = args->config;
+  CLI::App* cmd = app.add_subcommand(
+      "fsp", "fictitious self-play: approximate Nash policies of an STL game, in a run folder");
+  cmd->add_option("--scenario", c.scenario, "scenario file, e.g. configs/vehicles.yaml");
+  cmd->add_option("--init", c.init, "initial-condition pair (0-based)")->capture_default_str();
+  cmd->add_option("--iterations", c.iterations, "FSP iterations")->capture_default_str();
+  cmd->add_option("--br", c.br, "best-response trainer: grad")->capture_default_str();
+  cmd->add_option("--seed", c.seed, "random seed")->capture_default_str();
+  cmd->add_option("--out", args->out, "new run folder");
+  cmd->add_option("--resume", args->resume, "continue the run in this folder");
+  cmd->add_option("--averaging", c.averaging, "uniform (the paper's eq.) | gwfp (alpha = 2/(k+2))")
+      ->capture_default_str();
+  cmd->add_option("--epochs", c.epochs, "BR training epochs")->capture_default_str();
+  cmd->add_option("--lr", c.lr, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--restarts", c.restarts, "BR initialisations, best on hard robustness kept")
+      ->capture_default_str();
+  cmd->add_flag("--warm-start", c.warm_start, "start restart 0 from the previous BR of the role");
+  cmd->add_option("--train-semantics", c.train_semantics, "hard | lse (training only)")
+      ->capture_default_str();
+  cmd->add_option("--temperature", c.temperature, "LSE temperature for training")
+      ->capture_default_str();
+  cmd->add_option("--opponent-samples", c.opponent_samples,
+                  "sample N opponent components per epoch (0: all, exact)")
+      ->capture_default_str();
+  cmd->add_option("--hidden", c.hidden, "LSTM hidden size")->capture_default_str();
+  cmd->add_option("--dtype", c.dtype, "float32 | float64")->capture_default_str();
+  cmd->add_option("--parallel-brs", c.parallel_brs, "train the two BRs on two threads (true|false)")
+      ->capture_default_str();
+  cmd->add_option("--plot-samples", c.plot_samples, "trajectories sampled for the plot")
+      ->capture_default_str();
+  cmd->add_flag("!--no-plots", args->plots, "skip the PNG plots");
+  cmd->callback([args]() {
+    if (args->resume.empty() && args->config.scenario.empty()) {
+      throw UserError("--scenario is required for a new run");
+    }
+    run_fsp(*args);
+  });
+}
+
+}  // namespace stlgame::apps

@@ -1,0 +1,80 @@
+// LSTM policies, stacked: K independent LSTM policies whose parameters live in [K, ...]
+// tensors, so a batch whose rows play different components costs the same number of ops
+// as a batch that plays one. A single policy is a stack of one; a fictitious-play average
+// is a stack of all its components plus weights (MixturePolicy); N restarts of a best
+// response train as one stack of N.
+//
+// Each step takes the observation [own state, other's state] / scale, carries (h, c), and
+// outputs mid + half_range * tanh(head(h)): actions stay within the bounds and the
+// gradient never vanishes at a clamp. Stepping is incremental, so a rollout is O(T).
+#pragma once
+
+#include <ATen/core/Generator.h>
+#include <ATen/core/Tensor.h>
+
+#include <string>
+#include <vector>
+
+namespace stlgame::policies {
+
+struct LstmShape {
+  int64_t obs_dim = 0;     // 2 n: own state then the other player's
+  int64_t action_dim = 0;  // m
+  int64_t hidden = 32;
+};
+
+// The parameters of K policies. Layout (documented for export and checkpoints):
+//   w      [K, 4H, obs + H]  gates (input, forget, cell, output) of [obs / scale, h]
+//   b      [K, 4H]
+//   head_w [K, m, H]
+//   head_b [K, m]
+struct LstmStack {
+  at::Tensor w, b, head_w, head_b;
+
+  int64_t count() const { return w.size(0); }
+  LstmShape shape() const;
+  std::vector<at::Tensor> parameters() const { return {w, b, head_w, head_b}; }
+
+  // K freshly initialised policies (PyTorch's LSTM init, U(-1/sqrt(H), 1/sqrt(H))).
+  static LstmStack random(int64_t count, const LstmShape& shape, at::Generator& gen,
+                          at::TensorOptions options);
+  // Components [first, first + n) as a new stack sharing storage.
+  LstmStack slice(int64_t first, int64_t n) const;
+  // Deep copy, detached from any graph.
+  LstmStack clone() const;
+  // Stacks of the same shape, concatenated.
+  static LstmStack concat(const std::vector<LstmStack>& parts);
+  LstmStack to(at::TensorOptions options) const;
+  void set_requires_grad(bool on);
+
+  // Atomic checkpoint files (temp file + rename); load checks the shape.
+  void save(const std::string& path) const;
+  static LstmStack load(const std::string& path, at::TensorOptions options);
+};
+
+// The per-episode state of a batch of rows, each row playing one component of a stack.
+class LstmEpisode {
+ public:
+  // rows [B] (long): the component each row plays; undefined means every row plays
+  // component 0 of a single-policy stack.
+  LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t batch,
+              const at::Tensor& action_low, const at::Tensor& action_high,
+              const at::Tensor& obs_scale);
+  // obs [B, obs_dim] -> action [B, m]; advances (h, c).
+  at::Tensor act(const at::Tensor& obs);
+
+ private:
+  bool shared_;             // every row plays the one component: plain matmuls
+  at::Tensor w_, b_, hw_, hb_;  // shared: [4H, in], [4H], [m, H], [m]; else gathered per row
+  at::Tensor h_, c_;        // [B, H]
+  at::Tensor mid_, half_, inv_scale_;
+};
+
+// A fictitious-play average policy: components and their FP weights. At the start of an
+// episode each batch row plays one component.
+struct MixturePolicy {
+  LstmStack stack;
+  std::vector<double> weights;  // sums to 1, one per component
+};
+
+}  // namespace stlgame::policies

@@ -1,0 +1,88 @@
+// Best-response oracles: train one player's policy against a fixed mixture of the other's.
+// The FSP loop for the STL game (stl_fsp.h) calls an oracle through this interface, so
+// the gradient method and PPO plug into the same loop.
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "envs/scenario.h"
+#include "policies/lstm_policy.h"
+#include "stlgame/stl/robustness.h"
+#include "trainers/fictitious_play.h"
+
+namespace stlgame::trainers {
+
+struct BrProgress {
+  Role role = Role::kEgo;
+  int epoch = 0;
+  int epochs = 0;
+  double best_value = 0;  // best expected hard utility for `role` so far
+};
+using BrProgressCallback = std::function<void(const BrProgress&)>;
+
+struct BrRequest {
+  const envs::Scenario* scenario = nullptr;
+  int64_t init = 0;
+  Role role = Role::kEgo;
+  const policies::MixturePolicy* opponent = nullptr;  // fixed: frozen parameters
+  uint64_t seed = 0;
+  std::optional<policies::LstmStack> warm_start;  // previous BR of this role, if any
+  BrProgressCallback progress;
+};
+
+struct BestResponse {
+  policies::LstmStack policy;     // one component
+  double value = 0;               // expected hard utility for the role (rho, or -rho)
+  int best_epoch = 0;
+  int best_restart = 0;
+  int64_t simulated_steps = 0;    // joint env steps spent training
+  std::vector<double> curve;      // per epoch: best restart's expected hard utility
+};
+
+class BestResponseOracle {
+ public:
+  virtual ~BestResponseOracle() = default;
+  virtual std::string name() const = 0;
+  virtual BestResponse train(const BrRequest& request) const = 0;
+};
+
+struct GradientBrOptions {
+  int epochs = 200;
+  double lr = 1e-3;
+  int restarts = 1;          // best of N initialisations, chosen on hard robustness
+  bool warm_start = false;   // restart 0 starts from the previous BR of this role
+  // Training semantics; reporting and selection always use hard robustness.
+  stl::RobustnessOptions train_semantics{stl::Semantics::kLse, 10.0};
+  int64_t opponent_samples = 0;  // 0: every mixture component once (exact expectation)
+  int64_t hidden = 32;
+  at::ScalarType dtype = at::kFloat;
+};
+
+// Maximises E[rho] (ego) or E[-rho] (opponent) by backpropagating through the whole
+// rollout: both dynamics, the opponent's (frozen but in-graph) reaction, and the spec.
+// Keeps the best epoch's parameters, judged on hard robustness. A non-finite loss or
+// gradient stops training with a UserError that names the epoch.
+class GradientBestResponse final : public BestResponseOracle {
+ public:
+  explicit GradientBestResponse(GradientBrOptions options) : options_(std::move(options)) {}
+  std::string name() const override { return "grad"; }
+  BestResponse train(const BrRequest& request) const override;
+  const GradientBrOptions& options() const { return options_; }
+
+ private:
+  GradientBrOptions options_;
+};
+
+// Expected ego hard robustness of (ego mixture, opponent mixture), exact over both
+// mixtures: every pair of components with non-zero weight is one batch row.
+double expected_robustness(const envs::Scenario& scenario, int64_t init,
+                           const policies::MixturePolicy& ego, const policies::MixturePolicy& opp,
+                           at::TensorOptions options, int64_t* simulated_steps = nullptr);
+
+}  // namespace stlgame::trainers

@@ -1,0 +1,75 @@
+#include "trainers/fictitious_play.h"
+
+#include <chrono>
+
+#include "stlgame/error.h"
+
+namespace stlgame::trainers {
+
+std::string to_string(Role role) { return role == Role::kEgo ? "ego" : "opp"; }
+
+AveragingRule parse_averaging_rule(const std::string& name) {
+  if (name == "uniform") return AveragingRule::kUniform;
+  if (name == "gwfp") return AveragingRule::kGeneralizedWeakened;
+  throw UserError("unknown averaging rule '" + name + "' (expected 'uniform' or 'gwfp')");
+}
+
+std::string to_string(AveragingRule rule) {
+  return rule == AveragingRule::kUniform ? "uniform" : "gwfp";
+}
+
+std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule) {
+  std::vector<double> out(weights.size() + 1);
+  if (rule == AveragingRule::kUniform) {
+    for (double& w : out) w = 1.0 / static_cast<double>(out.size());
+  } else {
+    const double alpha = 2.0 / (k + 2.0);
+    for (size_t i = 0; i < weights.size(); ++i) out[i] = (1.0 - alpha) * weights[i];
+    out.back() = alpha;
+  }
+  return out;
+}
+
+namespace {
+// The mixture that puts all weight on the last of n entries.
+std::vector<double> pure_last(size_t n) {
+  std::vector<double> w(n, 0.0);
+  w.back() = 1.0;
+  return w;
+}
+std::vector<double> padded(std::vector<double> w) {
+  w.push_back(0.0);
+  return w;
+}
+}  // namespace
+
+FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, FspState state,
+                             const IterationCallback& callback) {
+  STLGAME_CHECK(state.ego_weights.size() == state.history.size() + 1 &&
+                    state.opp_weights.size() == state.history.size() + 1,
+                "population sizes must match the history");
+  for (int k = state.next_iteration(); k < options.iterations; ++k) {
+    const auto start = std::chrono::steady_clock::now();
+    const int64_t steps_before = problem.simulated_steps();
+    problem.add_best_responses(state.ego_weights, state.opp_weights, k);
+    const size_t n = state.ego_weights.size() + 1;
+    IterationSummary s;
+    s.iteration = k;
+    s.br_ego_value = problem.utility(pure_last(n), padded(state.opp_weights));
+    s.br_opp_value = problem.utility(padded(state.ego_weights), pure_last(n));
+    s.average_value = problem.utility(padded(state.ego_weights), padded(state.opp_weights));
+    s.gain_ego = s.br_ego_value - s.average_value;
+    s.gain_opp = s.average_value - s.br_opp_value;
+    s.exploitability = s.gain_ego + s.gain_opp;
+    state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
+    state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);
+    s.simulated_steps = problem.simulated_steps() - steps_before;
+    s.wall_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    state.history.push_back(s);
+    if (callback && callback(s, state) == CallbackResult::kStop) break;
+  }
+  return state;
+}
+
+}  // namespace stlgame::trainers

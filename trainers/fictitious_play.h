@@ -1,0 +1,80 @@
+// Fictitious self-play, generic over the game: the loop sees each player's population of
+// policies only through indices and weights, and a problem object that computes best
+// responses and expected utilities. The STL game (stl_fsp.h) and the matrix-game test
+// oracle both plug in here.
+//
+// Iteration k: BR_ego against the opponent's average, BR_opp against the ego's average,
+// then E_k = U(BR_ego, avg_opp) - U(avg_ego, BR_opp) and the averages are updated.
+// E_k >= 0 is the paper's exploitability of (avg_ego_k, avg_opp_k); with approximate BRs
+// it is a lower bound on the true exploitability.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace stlgame::trainers {
+
+enum class Role { kEgo, kOpp };
+std::string to_string(Role role);
+
+enum class AveragingRule {
+  kUniform,              // uniform over the initial policy and every BR (the paper's eq.)
+  kGeneralizedWeakened,  // pi_{k+1} = (1 - a) pi_k + a BR, a = 2 / (k + 2)
+};
+AveragingRule parse_averaging_rule(const std::string& name);  // "uniform" | "gwfp"
+std::string to_string(AveragingRule rule);
+
+class FspProblem {
+ public:
+  virtual ~FspProblem() = default;
+  // Appends BR_ego (against opp_weights) to the ego population and BR_opp (against
+  // ego_weights) to the opponent population. Both see the averages of iteration k.
+  virtual void add_best_responses(const std::vector<double>& ego_weights,
+                                  const std::vector<double>& opp_weights, int iteration) = 0;
+  // Expected ego utility (rho) when both players play these mixtures.
+  virtual double utility(const std::vector<double>& ego_weights,
+                         const std::vector<double>& opp_weights) = 0;
+  // Simulated joint environment steps so far (0 for problems without a simulator).
+  virtual int64_t simulated_steps() const { return 0; }
+};
+
+struct IterationSummary {
+  int iteration = 0;
+  double br_ego_value = 0;    // U(BR_ego, avg_opp)
+  double br_opp_value = 0;    // U(avg_ego, BR_opp)
+  double average_value = 0;   // U(avg_ego, avg_opp)
+  double gain_ego = 0;        // U(BR_ego, avg_opp) - U(avg_ego, avg_opp)
+  double gain_opp = 0;        // U(avg_ego, avg_opp) - U(avg_ego, BR_opp)
+  double exploitability = 0;  // gain_ego + gain_opp
+  double wall_seconds = 0;    // this iteration
+  int64_t simulated_steps = 0;  // this iteration, all BR training and evaluation
+};
+
+struct FspState {
+  // Population sizes are the weight vectors' sizes; entry 0 is the initial policy.
+  std::vector<double> ego_weights{1.0};
+  std::vector<double> opp_weights{1.0};
+  std::vector<IterationSummary> history;
+  int next_iteration() const { return static_cast<int>(history.size()); }
+};
+
+struct FspOptions {
+  int iterations = 50;
+  AveragingRule averaging = AveragingRule::kUniform;
+};
+
+enum class CallbackResult { kContinue, kStop };
+using IterationCallback = std::function<CallbackResult(const IterationSummary&, const FspState&)>;
+
+// Runs iterations state.next_iteration() .. options.iterations - 1 and returns the final
+// state. The callback runs after every iteration (checkpointing, progress, early stop).
+FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, FspState state,
+                             const IterationCallback& callback = {});
+
+// The averaging rule's weights after appending one BR to a population with `weights`,
+// at iteration k.
+std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule);
+
+}  // namespace stlgame::trainers

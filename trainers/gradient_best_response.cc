@@ -1,0 +1,161 @@
+#include <ATen/ATen.h>
+#include <torch/optim/adam.h>
+
+#include <cmath>
+#include <limits>
+
+#include "stlgame/error.h"
+#include "trainers/best_response.h"
+#include "trainers/rollout.h"
+
+namespace stlgame::trainers {
+namespace {
+
+at::Tensor long_tensor(const std::vector<int64_t>& v) {
+  return at::tensor(at::ArrayRef<int64_t>(v), at::kLong);
+}
+
+bool all_finite(const std::vector<at::Tensor>& grads) {
+  for (const auto& g : grads) {
+    if (g.defined() && !at::isfinite(g).all().item<bool>()) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+BestResponse GradientBestResponse::train(const BrRequest& req) const {
+  const envs::Scenario& scenario = *req.scenario;
+  const policies::MixturePolicy& opponent = *req.opponent;
+  const auto options = at::TensorOptions().dtype(options_.dtype);
+  const int64_t restarts = options_.restarts;
+  const int64_t components = opponent.stack.count();
+  const bool sampled = options_.opponent_samples > 0;
+  const int64_t per_restart = sampled ? options_.opponent_samples : components;
+  const int64_t batch = restarts * per_restart;
+  const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
+
+  at::Generator gen = at::detail::createCPUGenerator(req.seed);
+  policies::LstmShape shape{2 * scenario.game->state_dim(), scenario.game->action_dim(),
+                            options_.hidden};
+  policies::LstmStack trainee = policies::LstmStack::random(restarts, shape, gen, options);
+  if (options_.warm_start && req.warm_start) {
+    const policies::LstmStack warm = req.warm_start->to(options);
+    for (size_t i = 0; i < 4; ++i) {
+      trainee.parameters()[i].narrow(0, 0, 1).copy_(warm.parameters()[i]);
+    }
+  }
+  trainee.set_requires_grad(true);
+  torch::optim::Adam adam(trainee.parameters(), torch::optim::AdamOptions(options_.lr));
+  const policies::LstmStack frozen = opponent.stack.to(options);  // requires_grad off
+
+  // Row r * per_restart + j: restart r against opponent component j (or sample j).
+  std::vector<int64_t> trainee_rows(batch), opp_rows(batch);
+  for (int64_t i = 0; i < batch; ++i) {
+    trainee_rows[i] = i / per_restart;
+    opp_rows[i] = i % per_restart;
+  }
+  const at::Tensor trainee_index = long_tensor(trainee_rows);
+  at::Tensor opp_index = long_tensor(opp_rows);
+  at::Tensor row_weight =
+      at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble).to(options).repeat({restarts});
+  const at::Tensor opp_weights_cpu = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
+  if (sampled) row_weight = at::full({batch}, 1.0 / per_restart, options);
+
+  std::vector<double> best(restarts, -std::numeric_limits<double>::infinity());
+  std::vector<int> best_epoch(restarts, 0);
+  std::vector<policies::LstmStack> best_params(restarts);
+  BestResponse out;
+  const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
+  const bool train_hard = options_.train_semantics.semantics == stl::Semantics::kHard;
+
+  // Epoch `epochs` only evaluates, so the parameters after the last step are judged too.
+  for (int epoch = 0; epoch <= options_.epochs; ++epoch) {
+    if (sampled) {
+      opp_index = at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen);
+    }
+    const PlayerBatch trainee_batch{&trainee, trainee_index};
+    const PlayerBatch opp_batch{&frozen, opp_index};
+    const RolloutResult r =
+        req.role == Role::kEgo
+            ? rollout(scenario, req.init, batch, trainee_batch, opp_batch, options_.train_semantics,
+                      options)
+            : rollout(scenario, req.init, batch, opp_batch, trainee_batch, options_.train_semantics,
+                      options);
+    out.simulated_steps += r.simulated_steps;
+    const at::Tensor rho_hard =
+        train_hard ? r.robustness.rho.detach() : spec_robustness(scenario, r, hard).rho.detach();
+    const at::Tensor value =
+        (rho_hard * row_weight * sign).view({restarts, per_restart}).sum(1).to(at::kDouble);
+    const auto* v = value.contiguous().data_ptr<double>();
+    double epoch_best = -std::numeric_limits<double>::infinity();
+    for (int64_t i = 0; i < restarts; ++i) {
+      if (!std::isfinite(v[i])) {
+        throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite " +
+                        "robustness at epoch " + std::to_string(epoch) +
+                        "; lower --lr or --temperature");
+      }
+      if (v[i] > best[i]) {
+        best[i] = v[i];
+        best_epoch[i] = epoch;
+        best_params[i] = trainee.slice(i, 1).clone();
+      }
+      epoch_best = std::max(epoch_best, best[i]);
+    }
+    out.curve.push_back(epoch_best);
+    if (req.progress) req.progress({req.role, epoch, options_.epochs, epoch_best});
+    if (epoch == options_.epochs) break;
+
+    const at::Tensor loss = -(r.robustness.rho * row_weight).sum() * sign;
+    if (!std::isfinite(loss.item<double>())) {
+      throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite loss at " +
+                      "epoch " + std::to_string(epoch) + "; lower --lr or --temperature");
+    }
+    adam.zero_grad();
+    loss.backward();
+    std::vector<at::Tensor> grads;
+    for (const auto& p : trainee.parameters()) grads.push_back(p.grad());
+    if (!all_finite(grads)) {
+      throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite gradient "
+                      "at epoch " + std::to_string(epoch) + "; lower --lr or --temperature");
+    }
+    adam.step();
+  }
+  int chosen = 0;
+  for (int i = 1; i < restarts; ++i) {
+    if (best[i] > best[chosen]) chosen = i;
+  }
+  out.policy = best_params[chosen];
+  out.value = best[chosen];
+  out.best_epoch = best_epoch[chosen];
+  out.best_restart = chosen;
+  return out;
+}
+
+double expected_robustness(const envs::Scenario& scenario, int64_t init,
+                           const policies::MixturePolicy& ego, const policies::MixturePolicy& opp,
+                           at::TensorOptions options, int64_t* simulated_steps) {
+  std::vector<int64_t> ego_rows, opp_rows;
+  std::vector<double> weights;
+  for (size_t i = 0; i < ego.weights.size(); ++i) {
+    for (size_t j = 0; j < opp.weights.size(); ++j) {
+      const double w = ego.weights[i] * opp.weights[j];
+      if (w == 0.0) continue;
+      ego_rows.push_back(static_cast<int64_t>(i));
+      opp_rows.push_back(static_cast<int64_t>(j));
+      weights.push_back(w);
+    }
+  }
+  STLGAME_CHECK(!weights.empty(), "mixtures without weight");
+  at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
+  const policies::LstmStack ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
+  const int64_t batch = static_cast<int64_t>(weights.size());
+  const RolloutResult r =
+      rollout(scenario, init, batch, {&ego_stack, long_tensor(ego_rows)},
+              {&opp_stack, long_tensor(opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
+  if (simulated_steps) *simulated_steps += r.simulated_steps;
+  const at::Tensor w = at::tensor(at::ArrayRef<double>(weights), at::kDouble);
+  return (r.robustness.rho.to(at::kDouble) * w).sum().item<double>();
+}
+
+}  // namespace stlgame::trainers

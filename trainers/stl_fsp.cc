@@ -1,0 +1,122 @@
+#include "trainers/stl_fsp.h"
+
+#include <ATen/ATen.h>
+
+#include <cstdio>
+#include <exception>
+#include <thread>
+
+#include "stlgame/error.h"
+
+namespace stlgame::trainers {
+
+std::string StlFspProblem::policy_path(const std::string& dir, Role role, size_t index) {
+  char name[32];
+  std::snprintf(name, sizeof name, "%s_%03zu.pt", role == Role::kEgo ? "ego" : "opp", index);
+  return dir + "/" + name;
+}
+
+uint64_t StlFspProblem::derived_seed(uint64_t seed, size_t index, Role role) {
+  // splitmix64 of (seed, index, role): independent streams per policy.
+  uint64_t z = seed * 0x9E3779B97F4A7C15ull + index * 2 + (role == Role::kEgo ? 0 : 1) + 1;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return (z ^ (z >> 31)) >> 1;  // keep it positive for generators that take int64
+}
+
+StlFspProblem::StlFspProblem(const envs::Scenario& scenario, const BestResponseOracle& oracle,
+                             StlFspOptions options, std::string policy_dir,
+                             BrProgressCallback progress)
+    : scenario_(scenario),
+      oracle_(oracle),
+      options_(options),
+      policy_dir_(std::move(policy_dir)),
+      progress_(std::move(progress)) {
+  // Validates the pair before any work starts.
+  scenario_.initial_states(options_.init, 1, at::TensorOptions().dtype(options_.dtype));
+  const policies::LstmShape shape{2 * scenario.game->state_dim(), scenario.game->action_dim(),
+                                  options_.hidden};
+  for (Role role : {Role::kEgo, Role::kOpp}) {
+    at::Generator gen = at::detail::createCPUGenerator(derived_seed(options_.seed, 0, role));
+    policies::LstmStack initial = policies::LstmStack::random(
+        1, shape, gen, at::TensorOptions().dtype(options_.dtype));
+    if (!policy_dir_.empty()) initial.save(policy_path(policy_dir_, role, 0));
+    (role == Role::kEgo ? ego_ : opp_).push_back(initial);
+  }
+}
+
+void StlFspProblem::load_populations(size_t count) {
+  const auto options = at::TensorOptions().dtype(options_.dtype);
+  for (Role role : {Role::kEgo, Role::kOpp}) {
+    auto& pop = role == Role::kEgo ? ego_ : opp_;
+    pop.clear();
+    for (size_t i = 0; i < count; ++i) {
+      pop.push_back(policies::LstmStack::load(policy_path(policy_dir_, role, i), options));
+    }
+  }
+}
+
+policies::MixturePolicy StlFspProblem::mixture(Role role, const std::vector<double>& weights) const {
+  const auto& pop = population(role);
+  STLGAME_CHECK(weights.size() <= pop.size(), "more weights than policies");
+  std::vector<policies::LstmStack> parts(pop.begin(), pop.begin() + weights.size());
+  return {policies::LstmStack::concat(parts), weights};
+}
+
+void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
+                                       const std::vector<double>& opp_weights, int iteration) {
+  const size_t index = static_cast<size_t>(iteration) + 1;  // population slot of the new BRs
+  const policies::MixturePolicy ego_avg = mixture(Role::kEgo, ego_weights);
+  const policies::MixturePolicy opp_avg = mixture(Role::kOpp, opp_weights);
+  BrRequest ego_req{&scenario_, options_.init, Role::kEgo, &opp_avg,
+                    derived_seed(options_.seed, index, Role::kEgo), ego_.back(), progress_};
+  BrRequest opp_req{&scenario_, options_.init, Role::kOpp, &ego_avg,
+                    derived_seed(options_.seed, index, Role::kOpp), opp_.back(), progress_};
+  if (iteration == 0) ego_req.warm_start.reset(), opp_req.warm_start.reset();
+
+  BestResponse ego_br, opp_br;
+  if (options_.parallel_best_responses) {
+    // The two BRs of an iteration are independent; at these sizes each is bound by op
+    // dispatch on one core, so two threads nearly halve the wall time.
+    std::exception_ptr error;
+    std::thread worker([&]() {
+      try {
+        opp_br = oracle_.train(opp_req);
+      } catch (...) {
+        error = std::current_exception();
+      }
+    });
+    try {
+      ego_br = oracle_.train(ego_req);
+    } catch (...) {
+      worker.join();
+      throw;
+    }
+    worker.join();
+    if (error) std::rethrow_exception(error);
+  } else {
+    ego_br = oracle_.train(ego_req);
+    opp_br = oracle_.train(opp_req);
+  }
+  for (auto* br : {&ego_br, &opp_br}) simulated_steps_ += br->simulated_steps;
+  if (!policy_dir_.empty()) {
+    ego_br.policy.save(policy_path(policy_dir_, Role::kEgo, index));
+    opp_br.policy.save(policy_path(policy_dir_, Role::kOpp, index));
+  }
+  last_ego_ = {ego_br.value, ego_br.best_epoch, ego_br.best_restart, ego_br.simulated_steps,
+               ego_br.curve};
+  last_opp_ = {opp_br.value, opp_br.best_epoch, opp_br.best_restart, opp_br.simulated_steps,
+               opp_br.curve};
+  STLGAME_CHECK(ego_.size() == index && opp_.size() == index, "one BR per iteration");
+  ego_.push_back(ego_br.policy);
+  opp_.push_back(opp_br.policy);
+}
+
+double StlFspProblem::utility(const std::vector<double>& ego_weights,
+                              const std::vector<double>& opp_weights) {
+  return expected_robustness(scenario_, options_.init, mixture(Role::kEgo, ego_weights),
+                             mixture(Role::kOpp, opp_weights),
+                             at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
+}
+
+}  // namespace stlgame::trainers

@@ -1,0 +1,69 @@
+// The STL game as a fictitious-play problem: two populations of LSTM policies (entry 0 a
+// random initial policy, then one BR per iteration), best responses from any
+// BestResponseOracle, and exact expected hard robustness over both mixtures.
+//
+// Every policy is a checkpoint file in `policy_dir` (ego_003.pt, opp_003.pt, ...), written
+// atomically as soon as it is trained. All randomness is derived from (seed, iteration,
+// role), so a resumed run retrains an interrupted iteration exactly as it was.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "trainers/best_response.h"
+#include "trainers/fictitious_play.h"
+
+namespace stlgame::trainers {
+
+struct StlFspOptions {
+  int64_t init = 0;            // initial-condition pair
+  uint64_t seed = 0;
+  bool parallel_best_responses = true;  // train BR_ego and BR_opp on two threads
+  int64_t hidden = 32;
+  at::ScalarType dtype = at::kFloat;
+};
+
+// Per-iteration details of the two BRs, for logs.
+struct BrRecord {
+  double value = 0;
+  int best_epoch = 0;
+  int best_restart = 0;
+  int64_t simulated_steps = 0;
+  std::vector<double> curve;
+};
+
+class StlFspProblem final : public FspProblem {
+ public:
+  StlFspProblem(const envs::Scenario& scenario, const BestResponseOracle& oracle,
+                StlFspOptions options, std::string policy_dir, BrProgressCallback progress = {});
+
+  void add_best_responses(const std::vector<double>& ego_weights,
+                          const std::vector<double>& opp_weights, int iteration) override;
+  double utility(const std::vector<double>& ego_weights,
+                 const std::vector<double>& opp_weights) override;
+  int64_t simulated_steps() const override { return simulated_steps_; }
+
+  // Reloads the first `count` policies of each population from policy_dir (resume).
+  void load_populations(size_t count);
+  policies::MixturePolicy mixture(Role role, const std::vector<double>& weights) const;
+  const std::vector<policies::LstmStack>& population(Role role) const {
+    return role == Role::kEgo ? ego_ : opp_;
+  }
+  const BrRecord& last_record(Role role) const { return role == Role::kEgo ? last_ego_ : last_opp_; }
+
+  static std::string policy_path(const std::string& dir, Role role, size_t index);
+  // The seed of the policy at `index` of `role`'s population (0 = the initial policy).
+  static uint64_t derived_seed(uint64_t seed, size_t index, Role role);
+
+ private:
+  const envs::Scenario& scenario_;
+  const BestResponseOracle& oracle_;
+  StlFspOptions options_;
+  std::string policy_dir_;
+  BrProgressCallback progress_;
+  std::vector<policies::LstmStack> ego_, opp_;
+  BrRecord last_ego_, last_opp_;
+  int64_t simulated_steps_ = 0;
+};
+
+}  // namespace stlgame::trainers
