@@ -57,6 +57,7 @@ add_library(stlgame_core
   stlgame/stl/formula.cc
   stlgame/stl/parser.cc
   stlgame/stl/robustness.cc
+  stlgame/stl/temporal_kernels.cc
   stlgame/io/csv.cc
   stlgame/io/yaml_config.cc
 )

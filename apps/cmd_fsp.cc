@@ -133,6 +133,7 @@ struct FspArgs {
   std::string out;
   std::string resume;
   bool plots = true;
+  bool iterations_given = false;  // on --resume, only an explicit --iterations extends a run
 };
 
 bool is_dir(const std::string& path) {
@@ -347,7 +348,7 @@ void run_fsp(FspArgs args) {
     }
     const int more = config.iterations;
     config = FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
-    if (more > config.iterations) config.iterations = more;  // --iterations may extend a run
+    if (args.iterations_given) config.iterations = std::max(config.iterations, more);
   }
   config.validate();
   const envs::Scenario scenario =
@@ -427,7 +428,9 @@ void register_fsp_command(CLI::App& app) {
       "fsp", "fictitious self-play: approximate Nash policies of an STL game, in a run folder");
   cmd->add_option("--scenario", c.scenario, "scenario file, e.g. configs/vehicles.yaml");
   cmd->add_option("--init", c.init, "initial-condition pair (0-based)")->capture_default_str();
-  cmd->add_option("--iterations", c.iterations, "FSP iterations")->capture_default_str();
+  CLI::Option* iterations =
+      cmd->add_option("--iterations", c.iterations, "FSP iterations (with --resume: extend to)")
+          ->capture_default_str();
   cmd->add_option("--br", c.br, "best-response trainer: grad")->capture_default_str();
   cmd->add_option("--seed", c.seed, "random seed")->capture_default_str();
   cmd->add_option("--out", args->out, "new run folder");
@@ -453,7 +456,8 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--plot-samples", c.plot_samples, "trajectories sampled for the plot")
       ->capture_default_str();
   cmd->add_flag("!--no-plots", args->plots, "skip the PNG plots");
-  cmd->callback([args]() {
+  cmd->callback([args, iterations]() {
+    args->iterations_given = iterations->count() > 0;
     if (args->resume.empty() && args->config.scenario.empty()) {
       throw UserError("--scenario is required for a new run");
     }

@@ -8,9 +8,11 @@ add_executable(stlgame_tests
   stl_parser_test.cc
   stl_robustness_test.cc
   csv_test.cc
+  game_test.cc
+  fictitious_play_test.cc
 )
 target_include_directories(stlgame_tests PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(stlgame_tests PRIVATE stlgame_core GTest::gtest GTest::gtest_main)
+target_link_libraries(stlgame_tests PRIVATE stlgame_trainers GTest::gtest GTest::gtest_main)
 stlgame_use_pch(stlgame_tests test)
 
 include(GoogleTest)
@@ -20,3 +22,9 @@ gtest_discover_tests(stlgame_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_errors
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors_test.sh $<TARGET_FILE:stlgame>
                  ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+# A killed FSP run, resumed, reaches the same exploitability curve as an uninterrupted one.
+add_test(NAME fsp_resume
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
+set_tests_properties(fsp_resume PROPERTIES TIMEOUT 600)

@@ -1,7 +1,12 @@
 // Robustness evaluation: a recursive walk over the formula tree that turns every node
 // into a [B, T] robustness trace with a handful of batched tensor ops.
 //
-// Temporal windows use the van Herk/Gil-Werman block scan: the trace is cut into blocks
+// On CPU the temporal operators (window() and until()) run the hand-written kernels of
+// temporal_kernels.h, one autograd node each with an analytic backward; the tensor-op
+// code below stays as the device-agnostic fallback (CUDA and anything else), and the
+// tests check that both paths agree.
+//
+// In the tensor-op path, temporal windows use the van Herk/Gil-Werman block scan: the trace is cut into blocks
 // of the window length w, each block gets a prefix and a suffix scan, and every window
 // is the combination of one suffix and one prefix. That is O(B*T) whatever w, and it
 // works for max, min and log-sum-exp because each is associative. Until walks its
@@ -21,6 +26,7 @@
 #include <limits>
 
 #include "stlgame/error.h"
+#include "stlgame/stl/temporal_kernels.h"
 
 namespace stlgame::stl {
 
@@ -195,6 +201,8 @@ class Evaluator {
     return -at::logaddexp(a * -k_, b * -k_) / k_;
   }
 
+  kernels::TemporalSemantics temporal() const { return {hard_, k_, big_}; }
+
   int64_t last_offset(const Interval& iv) const {
     return iv.b ? std::min<int64_t>(*iv.b, length_ - 1) : length_ - 1;
   }
@@ -204,6 +212,9 @@ class Evaluator {
     const double empty = take_max ? -big_ : big_;
     const int64_t a = iv.a;
     if (a > length_ - 1) return full(empty);
+    if (kernels::available(x)) {
+      return kernels::window(x, a, last_offset(iv), take_max, temporal());
+    }
     const int64_t valid = length_ - a;          // t with a non-empty window
     const int64_t w = last_offset(iv) - a + 1;  // window length before the cut
     Tensor y = x.narrow(1, a, valid);           // [B, T - a]
@@ -226,6 +237,7 @@ class Evaluator {
     const int64_t b = last_offset(iv);
     // running_min[t] = min over phi[t .. t + d] for the current offset d.
     Tensor running_min = window(phi, Interval{0, a}, /*take_max=*/false);  // [B, T]
+    if (kernels::available(phi)) return kernels::until(phi, psi, running_min, a, b, temporal());
     Tensor psi_pad = at::cat({psi, at::full({batch_, b}, -big_, options_)}, 1);
     Tensor phi_pad = at::cat({phi, at::full({batch_, b}, big_, options_)}, 1);
     Tensor best = min2(psi_pad.narrow(1, a, length_), running_min);  // offset d = a

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Kill an FSP run with SIGKILL at several moments, resume it each time, and check that
+# (1) every file in the run folder parses (complete or absent), and (2) the final
+# exploitability curve equals that of a run that was never killed.
+# Usage: fsp_resume_test.sh STLGAME SCENARIO
+set -u
+bin=$1
+scenario=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25 --seed 3 --no-plots
+      --plot-samples 2)
+
+"$bin" "${args[@]}" --out "$tmp/whole" >/dev/null 2>"$tmp/whole.log" || { cat "$tmp/whole.log"; exit 1; }
+
+"$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>&1 &
+pid=$!
+kills=0
+for delay in 1.3 0.9 1.7 1.1 2.2 1.5; do
+  sleep "$delay"
+  if kill -0 "$pid" 2>/dev/null; then
+    kill -9 "$pid" 2>/dev/null && kills=$((kills + 1))
+    wait "$pid" 2>/dev/null
+  else
+    wait "$pid" 2>/dev/null
+  fi
+  # Whatever is in the folder must be complete.
+  if [ -f "$tmp/killed/state.json" ]; then
+    /usr/bin/python3 -c "import json,sys; json.load(open(sys.argv[1]))" "$tmp/killed/state.json" \
+      || { echo "FAIL: state.json is incomplete after a kill"; exit 1; }
+  fi
+  if [ -f "$tmp/killed/config.yaml" ]; then
+    "$bin" "${args[@]}" --resume "$tmp/killed" >/dev/null 2>"$tmp/resume.log" &
+    pid=$!
+  else
+    "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>&1 &
+    pid=$!
+  fi
+done
+wait "$pid" || true
+# Finish whatever is left.
+"$bin" --threads 1 fsp --resume "$tmp/killed" --no-plots >/dev/null 2>"$tmp/final.log" \
+  || { cat "$tmp/final.log"; exit 1; }
+echo "killed $kills times"
+[ "$kills" -ge 2 ] || { echo "FAIL: the run was not killed often enough to test anything"; exit 1; }
+# Compare all columns except wall_seconds (8).
+cut -d, -f1-7,9- "$tmp/whole/exploitability.csv" >"$tmp/a"
+cut -d, -f1-7,9- "$tmp/killed/exploitability.csv" >"$tmp/b"
+if ! diff "$tmp/a" "$tmp/b"; then
+  echo "FAIL: resumed curve differs from the uninterrupted one"
+  exit 1
+fi
+[ "$(wc -l <"$tmp/a")" -eq 6 ] || { echo "FAIL: expected 5 iterations"; exit 1; }
+echo "ok: identical exploitability curves"

@@ -1,0 +1,235 @@
+// The games, the rollout and the gradient path: single dynamics steps against values
+// computed by hand (every f_steer / f_acc branch), the compiled spec against a
+// hand-written evaluation, finite-difference gradients through a rollout with both
+// players' LSTMs reacting, and scenario-file validation.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "envs/drones.h"
+#include "envs/scenario.h"
+#include "envs/vehicles.h"
+#include "stlgame/error.h"
+#include "stlgame/io/csv.h"
+#include "tests/test_config.h"
+#include "trainers/best_response.h"
+#include "trainers/rollout.h"
+
+namespace stlgame {
+namespace {
+
+const envs::VehicleParams kCar;  // F1TENTH defaults
+
+double steer(double delta, double rate) {
+  return envs::f_steer(torch::tensor({delta}, torch::kDouble), torch::tensor({rate}, torch::kDouble),
+                       kCar)
+      .item<double>();
+}
+double acc(double v, double a) {
+  return envs::f_acc(torch::tensor({v}, torch::kDouble), torch::tensor({a}, torch::kDouble), kCar)
+      .item<double>();
+}
+
+TEST(Vehicles, SteeringConstraintBranches) {
+  EXPECT_DOUBLE_EQ(steer(0.0, 1.5), 1.5);           // free
+  EXPECT_DOUBLE_EQ(steer(0.0, 5.0), 3.2);           // rate clamped to v_delta_max
+  EXPECT_DOUBLE_EQ(steer(0.0, -5.0), -3.2);         // ... and v_delta_min
+  EXPECT_DOUBLE_EQ(steer(0.4189, 1.0), 0.0);        // at delta_max, turning further: blocked
+  EXPECT_DOUBLE_EQ(steer(0.5, 0.0), 0.0);           // past delta_max, zero rate: blocked
+  EXPECT_DOUBLE_EQ(steer(0.4189, -1.0), -1.0);      // at delta_max, turning back: free
+  EXPECT_DOUBLE_EQ(steer(-0.4189, -1.0), 0.0);      // at delta_min, further: blocked
+  EXPECT_DOUBLE_EQ(steer(-0.4189, 2.0), 2.0);       // at delta_min, back: free
+}
+
+TEST(Vehicles, AccelerationConstraintBranches) {
+  EXPECT_DOUBLE_EQ(acc(1.0, 2.0), 2.0);                      // free
+  EXPECT_DOUBLE_EQ(acc(1.0, 12.0), 9.51);                    // clamped to a_max below v_switch
+  EXPECT_DOUBLE_EQ(acc(1.0, -12.0), -9.51);                  // clamped to -a_max
+  EXPECT_NEAR(acc(10.0, 9.0), 9.51 * 7.319 / 10.0, 1e-12);   // above v_switch: a_max v_s / v
+  EXPECT_DOUBLE_EQ(acc(10.0, 5.0), 5.0);                     // below that limit: free
+  EXPECT_DOUBLE_EQ(acc(20.0, 1.0), 0.0);                     // at v_max, speeding up: blocked
+  EXPECT_DOUBLE_EQ(acc(20.0, -1.0), -1.0);                   // at v_max, braking: free
+  EXPECT_DOUBLE_EQ(acc(-5.0, -1.0), 0.0);                    // at v_min, more reverse: blocked
+  EXPECT_DOUBLE_EQ(acc(-5.0, 1.0), 1.0);                     // at v_min, forward: free
+  // The limit must not put NaN into the gradient at v = 0 (where() trap).
+  auto v = torch::zeros({1}, torch::kDouble).requires_grad_(true);
+  envs::f_acc(v, torch::tensor({1.0}, torch::kDouble), kCar).sum().backward();
+  EXPECT_TRUE(torch::isfinite(v.grad()).all().item<bool>());
+}
+
+TEST(Vehicles, OneEulerStepByHand) {
+  const auto s = torch::tensor({{0.0, 0.0, 0.1, 1.0, 0.5}}, torch::kDouble);
+  const auto a = torch::tensor({{1.0, 2.0}}, torch::kDouble);
+  const auto next = envs::vehicle_step(s, a, kCar, 0.1);
+  // x + dt v cos(psi), y + dt v sin(psi), delta + dt v_delta, v + dt a, psi + dt v tan(delta)/l.
+  const double expected[5] = {0.1 * std::cos(0.5), 0.1 * std::sin(0.5), 0.2, 1.2,
+                              0.5 + 0.1 * std::tan(0.1) / 0.3302};
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(next[0][i].item<double>(), expected[i], 1e-12) << i;
+}
+
+TEST(Drones, OneStepByHand) {
+  const auto m = envs::DroneModel::paper(0.2);
+  EXPECT_NEAR(m.B(0, 0), 1.96, 1e-12);
+  EXPECT_NEAR(m.B(1, 1), -1.96, 1e-12);
+  EXPECT_NEAR(m.B(2, 2), 0.4, 1e-12);
+  EXPECT_NEAR(m.B(3, 0), 0.196, 1e-12);
+  EXPECT_NEAR(m.B(5, 2), 0.04, 1e-12);
+  EXPECT_NEAR(m.A(3, 0), 0.2, 1e-12);
+  const auto game = envs::make_game("drones", YAML::Node(), 0.2);
+  const auto s = torch::tensor({{1.0, 2.0, 3.0, 4.0, 5.0, 6.0}}, torch::kDouble);
+  const auto u = torch::tensor({{0.1, 0.2, 0.3}}, torch::kDouble);
+  const auto [next, other] = game->step(s, s, u, u * 0);
+  // v + B_v u; p + 0.2 v + B_p u.
+  const double expected[6] = {1.196, 1.608, 3.12, 4.2196, 5.3608, 6.612};
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(next[0][i].item<double>(), expected[i], 1e-12) << i;
+  EXPECT_NEAR(other[0][3].item<double>(), 4.2, 1e-12);  // zero input: position + 0.2 v only
+}
+
+std::string scenario_text(const std::string& name) {
+  return io::read_text_file(std::string(STLGAME_SOURCE_DIR) + "/configs/" + name + ".yaml");
+}
+
+TEST(Scenario, VehicleSpecMatchesHandWrittenEvaluation) {
+  const envs::Scenario s = envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  ASSERT_EQ(s.initial_conditions.size(), 5u);
+  ASSERT_EQ(s.horizon, 50);
+  const int64_t T = 50;
+  auto ego = torch::zeros({1, T, 5}, torch::kDouble), opp = torch::zeros({1, T, 5}, torch::kDouble);
+  double ex[T], ey[T], ox[T], oy[T];
+  for (int t = 0; t < T; ++t) {
+    // A path from (-0.5, -1) through the intermediate goal towards the final goal.
+    ex[t] = -0.5 + 1.4 * t / (T - 1.0) - 0.3 * std::sin(0.1 * t);
+    ey[t] = -1.0 + 2.1 * t / (T - 1.0);
+    ox[t] = 0.3 * std::cos(0.2 * t);
+    oy[t] = 0.3 * std::sin(0.2 * t) - 0.2;
+    ego[0][t][0] = ex[t], ego[0][t][1] = ey[t], opp[0][t][0] = ox[t], opp[0][t][1] = oy[t];
+  }
+  double reach1 = -1e9, reach2 = -1e9, avoid = 1e9, dist = 1e9;
+  for (int t = 0; t < T; ++t) {
+    reach1 = std::max(reach1, std::min({ex[t] - 0.0, 0.9 - ex[t], ey[t] + 1.0, -0.5 - ey[t]}));
+    reach2 = std::max(reach2, std::min({ex[t] - 0.2, 0.7 - ex[t], ey[t] - 0.8, 1.2 - ey[t]}));
+    avoid = std::min(avoid, std::sqrt(ex[t] * ex[t] + ey[t] * ey[t]) - 0.4);
+    dist = std::min(dist, std::pow(ex[t] - ox[t], 2) + std::pow(ey[t] - oy[t], 2) - 0.04);
+  }
+  const double expected = std::min({reach1, reach2, avoid, dist});
+  const auto rho = stl::robustness(s.spec, s.game->signals(ego, opp)).rho.item<double>();
+  EXPECT_NEAR(rho, expected, 1e-12);
+}
+
+TEST(Scenario, BadConfigsNameTheField) {
+  const std::string good = scenario_text("vehicles");
+  auto expect_error = [](const std::string& text, const std::string& fragment) {
+    try {
+      envs::parse_scenario(text, "test.yaml");
+      ADD_FAILURE() << "accepted a bad scenario, expected: " << fragment;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  auto replace = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const size_t at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return t.replace(at, from.size(), to);
+  };
+  expect_error(good + "colour: blue\n", "unknown key 'colour'");
+  expect_error(replace("dt: 0.1", "dt: -0.1"), "'dt' must be > 0");
+  expect_error(replace("dt: 0.1", "dt: fast"), "'dt' must be a number");
+  expect_error(replace("horizon: 50", "horizon: [50]"), "'horizon' must be an integer");
+  expect_error(replace("v_max: 20.0", "vmax: 20.0"), "unknown key 'params.vmax'");
+  expect_error(replace("low: [-3.2, -3.0]", "low: [-3.2]"), "'action_bounds.low' has 1 values");
+  expect_error(replace("and always[0,49]((ego_x - opp_x)", "and always[0,49]((ego_w - opp_x)"),
+               "unknown signal 'ego_w'");
+  expect_error(replace("spec: >\n  eventually[0,49]", "spec: >\n  eventually[0,49]]"),
+               "spec syntax error");
+  expect_error(replace("game: vehicles", "game: boats"), "unknown game 'boats'");
+  expect_error("", "empty");
+  expect_error("name: [unclosed\n", "YAML syntax error");
+  const envs::Scenario s = envs::parse_scenario(good, "good.yaml");
+  EXPECT_THROW(s.initial_states(5, 1, torch::kDouble), UserError);
+  EXPECT_THROW(s.initial_states(-1, 1, torch::kDouble), UserError);
+}
+
+// A short-horizon copy of a scenario, for gradient checks.
+envs::Scenario short_scenario(const std::string& name, int horizon) {
+  std::string text = scenario_text(name);
+  const size_t at = text.find("horizon: 50");
+  text.replace(at, 11, "horizon: " + std::to_string(horizon));
+  // Windows must still fit: [0,49] is cut at the end of the trace anyway.
+  return envs::parse_scenario(text, name);
+}
+
+// d loss / d theta through a 5-step rollout (6 samples) with both LSTMs in the loop:
+// the opponent reacts to the ego's state, so finite differences include that reaction,
+// and they only match if the gradient flows through the opponent's forward pass too.
+TEST(Rollout, GradientsThroughBothPoliciesMatchFiniteDifferences) {
+  for (const std::string name : {"vehicles", "drones"}) {
+    SCOPED_TRACE(name);
+    const envs::Scenario s = short_scenario(name, 6);
+    const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+    at::Generator gen = at::detail::createCPUGenerator(3);
+    const policies::LstmShape shape{2 * s.game->state_dim(), s.game->action_dim(), 8};
+    policies::LstmStack ego = policies::LstmStack::random(1, shape, gen, opts);
+    policies::LstmStack opp = policies::LstmStack::random(2, shape, gen, opts);
+    // Larger weights so that actions, and the opponent's reaction, matter.
+    for (auto* st : {&ego, &opp})
+      for (auto& p : st->parameters()) p.mul_(3.0);
+    const at::Tensor opp_rows = torch::tensor({0, 1}, torch::kLong);
+    const stl::RobustnessOptions lse{stl::Semantics::kLse, 5.0};
+    auto loss = [&](const policies::LstmStack& e) {
+      auto r = trainers::rollout(s, 1, 2, {&e, at::Tensor()}, {&opp, opp_rows}, lse, opts);
+      return r.robustness.rho.sum() + 0.1 * r.ego_traj.pow(2).sum();
+    };
+    ego.set_requires_grad(true);
+    loss(ego).backward();
+    std::mt19937 rng(5);
+    int checked = 0;
+    for (size_t pi = 0; pi < 4; ++pi) {
+      at::Tensor p = ego.parameters()[pi];
+      const at::Tensor grad = p.grad().clone();
+      for (int trial = 0; trial < 6; ++trial) {
+        const int64_t i = std::uniform_int_distribution<int64_t>(0, p.numel() - 1)(rng);
+        policies::LstmStack plus = ego.clone(), minus = ego.clone();
+        const double eps = 1e-6;
+        plus.parameters()[pi].view({-1})[i] += eps;
+        minus.parameters()[pi].view({-1})[i] -= eps;
+        const double fd = (loss(plus).item<double>() - loss(minus).item<double>()) / (2 * eps);
+        EXPECT_NEAR(grad.view({-1})[i].item<double>(), fd, 1e-5 * std::max(1.0, std::abs(fd)))
+            << "parameter " << pi << " element " << i;
+        ++checked;
+      }
+    }
+    EXPECT_EQ(checked, 24);
+  }
+}
+
+TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(1);
+  const policies::LstmShape shape{10, 2, 32};
+  policies::MixturePolicy opp{policies::LstmStack::random(2, shape, gen, torch::kFloat), {0.5, 0.5}};
+  trainers::GradientBrOptions options;
+  options.epochs = 60;
+  const trainers::GradientBestResponse oracle(options);
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.init = 1;
+  req.opponent = &opp;
+  req.seed = 4;
+  const trainers::BestResponse br = oracle.train(req);
+  ASSERT_EQ(br.curve.size(), 61u);
+  EXPECT_GT(br.value, br.curve.front() + 0.1);
+  EXPECT_EQ(br.simulated_steps, 61 * 2 * 49);
+  // The value is the exact expectation of the returned policy.
+  policies::MixturePolicy ego{br.policy, {1.0}};
+  EXPECT_NEAR(trainers::expected_robustness(s, 1, ego, opp, torch::kFloat), br.value, 1e-5);
+}
+
+}  // namespace
+}  // namespace stlgame
