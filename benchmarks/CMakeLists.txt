@@ -3,3 +3,9 @@
 add_executable(stl_benchmark stl_benchmark.cc)
 target_link_libraries(stl_benchmark PRIVATE stlgame_core benchmark::benchmark)
 stlgame_use_pch(stl_benchmark)
+
+# Reads configs/ through tests/test_config.h (STLGAME_SOURCE_DIR).
+add_executable(fsp_benchmark fsp_benchmark.cc)
+target_include_directories(fsp_benchmark PRIVATE ${PROJECT_BINARY_DIR}/tests/generated)
+target_link_libraries(fsp_benchmark PRIVATE stlgame_trainers benchmark::benchmark)
+stlgame_use_pch(fsp_benchmark)

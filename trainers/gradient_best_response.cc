@@ -74,7 +74,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     if (sampled) {
       opp_index = at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen);
     }
-    const PlayerBatch trainee_batch{&trainee, trainee_index};
+    // A single restart plays every row: plain matmuls instead of per-row gathered weights,
+    // whose backward would materialise a [B, 4H, in] gradient every step.
+    const PlayerBatch trainee_batch{&trainee, restarts == 1 ? at::Tensor() : trainee_index};
     const PlayerBatch opp_batch{&frozen, opp_index};
     const RolloutResult r =
         req.role == Role::kEgo

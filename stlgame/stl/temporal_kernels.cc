@@ -157,12 +157,15 @@ void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, sc
 
 // =====================================================================================
 // LSE windows. y = sk * x[a ..] with sk = +k (max) or -k (min), so both are a
-// log-sum-exp of y; out = L / sk.
+// log-sum-exp of y: L(t) = log sum_{s in window t} e^y(s), out = L / sk.
 
+// Returns whether the row took the linear path. For the backward it leaves, on the linear
+// path, e[s] = exp(y(s) - hi) and r[t] = 1 / sum(t) with L(t) = hi + log sum(t), so that
+// the backward needs no exp at all; on the log path r[t] = L(t).
 template <typename scalar_t>
-void lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
-                            double empty, bool log_domain_only, scalar_t* out, double* L,
-                            Scratch& scratch) {
+bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
+                            double empty, bool log_domain_only, scalar_t* out, double* e,
+                            double* r, Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
   double* y = scratch.d(0, valid);
@@ -172,11 +175,11 @@ void lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
     hi = std::max(hi, y[s]);
     lo = std::min(lo, y[s]);
   }
-  if (!log_domain_only && hi - lo <= kLinearRange) {
-    // Linear domain, all terms relative to the row max: block prefix and suffix sums.
-    double* e = scratch.d(1, valid);
-    double* pre = scratch.d(2, valid);
-    double* suf = scratch.d(3, valid);
+  const bool linear = !log_domain_only && hi - lo <= kLinearRange;
+  if (linear) {
+    // All terms relative to the row max, in [e^-300, 1]: block prefix and suffix sums.
+    double* pre = scratch.d(1, valid);
+    double* suf = scratch.d(2, valid);
     for (int64_t s = 0; s < valid; ++s) e[s] = std::exp(y[s] - hi);
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
@@ -185,12 +188,14 @@ void lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
       suf[s1 - 1] = e[s1 - 1];
       for (int64_t s = s1 - 2; s >= s0; --s) suf[s] = suf[s + 1] + e[s];
     }
+    // A window starting in block [s0, s1) may end in the next block: scan all blocks first.
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t t = s0; t < s1; ++t) {
         const int64_t end = std::min(t + w - 1, valid - 1);
         const double sum = end >= s1 ? suf[t] + pre[end] : suf[t];
-        L[t] = hi + std::log(sum);
+        r[t] = 1.0 / sum;
+        out[t] = static_cast<scalar_t>((hi + std::log(sum)) / sk);
       }
     }
   } else {
@@ -218,46 +223,40 @@ void lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t t = s0; t < s1; ++t) {
         const int64_t end = std::min(t + w - 1, valid - 1);
+        double L;
         if (end < s1) {
-          L[t] = sm[t] + std::log(ss[t]);
+          L = sm[t] + std::log(ss[t]);
         } else if (sm[t] >= pm[end]) {
-          L[t] = sm[t] + std::log(ss[t] + ps[end] * std::exp(pm[end] - sm[t]));
+          L = sm[t] + std::log(ss[t] + ps[end] * std::exp(pm[end] - sm[t]));
         } else {
-          L[t] = pm[end] + std::log(ps[end] + ss[t] * std::exp(sm[t] - pm[end]));
+          L = pm[end] + std::log(ps[end] + ss[t] * std::exp(sm[t] - pm[end]));
         }
+        r[t] = L;
+        out[t] = static_cast<scalar_t>(L / sk);
       }
     }
   }
-  for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(L[t] / sk);
-  for (int64_t t = valid; t < length; ++t) {
-    out[t] = static_cast<scalar_t>(empty);
-    L[t] = 0.0;  // never read: empty windows have no inputs to send gradient to
-  }
+  for (int64_t t = valid; t < length; ++t) out[t] = static_cast<scalar_t>(empty);
+  return linear;
 }
 
-// gx[a + s] = sum over t in [max(0, s - w + 1), s] of g(t) exp(y(s) - L(t)). Every
-// exponent is <= 0 (L(t) is a log-sum-exp over a set holding y(s)), so no term overflows.
+// gx[a + s] = sum over t in [max(0, s - w + 1), s] of g(t) exp(y(s) - L(t)): the windows
+// holding s start in [s - w + 1, s], a suffix of the previous block and a prefix of this
+// one, or only this block's prefix when s - w + 1 <= s0. Every exponent is <= 0 (L(t) is
+// a log-sum-exp over a set holding y(s)), so no term overflows.
 template <typename scalar_t>
-void lse_window_backward_row(const scalar_t* x, const double* L, const scalar_t* g,
-                             int64_t length, int64_t a, int64_t w, double sk,
-                             bool log_domain_only, scalar_t* gx, Scratch& scratch) {
+void lse_window_backward_row(const scalar_t* x, const double* e, const double* r, bool linear,
+                             const scalar_t* g, int64_t length, int64_t a, int64_t w, double sk,
+                             scalar_t* gx, Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
-  double* y = scratch.d(0, valid);
-  double hi = -kInf, lo = kInf;
-  for (int64_t s = 0; s < valid; ++s) {
-    y[s] = sk * static_cast<double>(x[a + s]);
-    hi = std::max(hi, y[s]);
-    lo = std::min(lo, y[s]);
-  }
   for (int64_t u = 0; u < a; ++u) gx[u] = scalar_t(0);
-  if (!log_domain_only && hi - lo <= kLinearRange) {
-    // exp(y(s) - L(t)) = exp(y(s) - hi) * exp(hi - L(t)), both factors within e^+-300:
-    // L(t) lies in [lo, hi + log w].
-    double* c = scratch.d(1, valid);
-    double* pre = scratch.d(2, valid);
-    double* suf = scratch.d(3, valid);
-    for (int64_t t = 0; t < valid; ++t) c[t] = static_cast<double>(g[t]) * std::exp(hi - L[t]);
+  if (linear) {
+    // exp(y(s) - L(t)) = e[s] * r[t]: e[s] >= e^-300 and r[t] <= e^300, no overflow.
+    double* c = scratch.d(0, valid);
+    double* pre = scratch.d(1, valid);
+    double* suf = scratch.d(2, valid);
+    for (int64_t t = 0; t < valid; ++t) c[t] = static_cast<double>(g[t]) * r[t];
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       pre[s0] = c[s0];
@@ -268,20 +267,19 @@ void lse_window_backward_row(const scalar_t* x, const double* L, const scalar_t*
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t s = s0; s < s1; ++s) {
-        // The windows holding s start in [s - w + 1, s]: a suffix of the previous block
-        // and a prefix of this one, or only this block's prefix when s - w + 1 <= s0.
         const int64_t first = std::max<int64_t>(0, s - w + 1);
         const double sum = first >= s0 ? pre[s] : suf[first] + pre[s];
-        gx[a + s] = static_cast<scalar_t>(std::exp(y[s] - hi) * sum);
+        gx[a + s] = static_cast<scalar_t>(e[s] * sum);
       }
     }
   } else {
     // Signed sums of g(t) exp(ref - L(t)), ref the running min of L, rescaled when it falls:
     // each term stays <= |g|, and exp(y(s) - ref) <= 1.
-    double* pr = scratch.d(1, valid);
-    double* pv = scratch.d(2, valid);
-    double* sr = scratch.d(3, valid);
-    double* sv = scratch.d(4, valid);
+    const double* L = r;
+    double* pr = scratch.d(0, valid);
+    double* pv = scratch.d(1, valid);
+    double* sr = scratch.d(2, valid);
+    double* sv = scratch.d(3, valid);
     auto scan = [&](int64_t t, double& ref, double& sum, bool first) {
       const double gt = static_cast<double>(g[t]);
       if (first) {
@@ -311,9 +309,10 @@ void lse_window_backward_row(const scalar_t* x, const double* L, const scalar_t*
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t s = s0; s < s1; ++s) {
+        const double y = sk * static_cast<double>(x[a + s]);
         const int64_t first = std::max<int64_t>(0, s - w + 1);
-        double v = std::exp(y[s] - pr[s]) * pv[s];
-        if (first < s0) v += std::exp(y[s] - sr[first]) * sv[first];
+        double v = std::exp(y - pr[s]) * pv[s];
+        if (first < s0) v += std::exp(y - sr[first]) * sv[first];
         gx[a + s] = static_cast<scalar_t>(v);
       }
     }
@@ -335,7 +334,6 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
     ctx->saved_data["w"] = w;
     ctx->saved_data["hard"] = sem.hard;
     ctx->saved_data["sk"] = take_max ? sem.temperature : -sem.temperature;
-    ctx->saved_data["log_only"] = log_domain_only;
     if (sem.hard) {
       Tensor idx = at::empty({batch, length}, x.options().dtype(at::kLong));
       AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_hard_window", [&] {
@@ -357,23 +355,28 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
       });
       ctx->save_for_backward({idx});
     } else {
-      Tensor L = at::empty({batch, length}, x.options().dtype(at::kDouble));
+      // e and r as lse_window_forward_row leaves them, and which rows went linear.
+      Tensor e = at::empty({batch, length}, x.options().dtype(at::kDouble));
+      Tensor r = at::empty({batch, length}, x.options().dtype(at::kDouble));
+      Tensor linear = at::empty({batch}, x.options().dtype(at::kBool));
       const double sk = take_max ? sem.temperature : -sem.temperature;
       const double empty = take_max ? -sem.big : sem.big;
       AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_lse_window", [&] {
         const scalar_t* px = x.data_ptr<scalar_t>();
         scalar_t* po = out.data_ptr<scalar_t>();
-        double* pl = L.data_ptr<double>();
+        double* pe = e.data_ptr<double>();
+        double* pr = r.data_ptr<double>();
+        bool* pl = linear.data_ptr<bool>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
-          for (int64_t r = begin; r < end; ++r) {
-            const int64_t o = r * length;
-            lse_window_forward_row(px + o, length, a, w, sk, empty, log_domain_only, po + o,
-                                   pl + o, scratch);
+          for (int64_t row = begin; row < end; ++row) {
+            const int64_t o = row * length;
+            pl[row] = lse_window_forward_row(px + o, length, a, w, sk, empty, log_domain_only,
+                                             po + o, pe + o, pr + o, scratch);
           }
         });
       });
-      ctx->save_for_backward({x, L});
+      ctx->save_for_backward({x, e, r, linear});
     }
     return out;
   }
@@ -400,21 +403,21 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
         });
       });
     } else {
-      const Tensor& x = saved[0];
-      const Tensor& L = saved[1];
+      const Tensor &x = saved[0], &e = saved[1], &r = saved[2], &linear = saved[3];
       const double sk = ctx->saved_data["sk"].toDouble();
-      const bool log_only = ctx->saved_data["log_only"].toBool();
       gx = at::empty_like(g);
       AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_lse_window_backward", [&] {
         const scalar_t* pxv = x.data_ptr<scalar_t>();
-        const double* pl = L.data_ptr<double>();
+        const double* pe = e.data_ptr<double>();
+        const double* pr = r.data_ptr<double>();
+        const bool* pl = linear.data_ptr<bool>();
         const scalar_t* pg = g.data_ptr<scalar_t>();
         scalar_t* px = gx.data_ptr<scalar_t>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
-          for (int64_t r = begin; r < end; ++r) {
-            const int64_t o = r * length;
-            lse_window_backward_row(pxv + o, pl + o, pg + o, length, a, w, sk, log_only,
+          for (int64_t row = begin; row < end; ++row) {
+            const int64_t o = row * length;
+            lse_window_backward_row(pxv + o, pe + o, pr + o, pl[row], pg + o, length, a, w, sk,
                                     px + o, scratch);
           }
         });

@@ -1,0 +1,79 @@
+// Speed of the gradient method: one BR epoch against B opponent rows (B = 1, 15, 50), and
+// one whole FSP iteration (both BRs, 200 epochs each, against full mixtures of 51
+// components for vehicles and 101 for drones, i.e. the last iteration of a 50- or
+// 100-iteration run). Run: build/benchmarks/fsp_benchmark
+#include <benchmark/benchmark.h>
+#include <torch/torch.h>
+
+#include "envs/scenario.h"
+#include "tests/test_config.h"
+#include "trainers/best_response.h"
+#include <thread>
+
+namespace {
+
+using namespace stlgame;
+
+const envs::Scenario& scenario(const std::string& name) {
+  static std::map<std::string, envs::Scenario> cache;
+  auto it = cache.find(name);
+  if (it == cache.end()) {
+    it = cache.emplace(name, envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/" +
+                                                 name + ".yaml"))
+             .first;
+  }
+  return it->second;
+}
+
+policies::MixturePolicy random_mixture(const envs::Scenario& s, int64_t components) {
+  at::Generator gen = at::detail::createCPUGenerator(1);
+  const policies::LstmShape shape{2 * s.game->state_dim(), s.game->action_dim(), 32};
+  return {policies::LstmStack::random(components, shape, gen, torch::kFloat),
+          std::vector<double>(components, 1.0 / components)};
+}
+
+void BM_BrEpoch(benchmark::State& state, const std::string& game) {
+  const auto& s = scenario(game);
+  const auto opp = random_mixture(s, state.range(0));
+  trainers::GradientBrOptions options;
+  options.epochs = 20;
+  const trainers::GradientBestResponse oracle(options);
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.init = 1;
+  req.opponent = &opp;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(oracle.train(req).value);
+  }
+  // One train() is 20 epochs (rollout, hard evaluation, backward, Adam step) plus a final
+  // evaluation: per epoch is about Time / 20.
+}
+BENCHMARK_CAPTURE(BM_BrEpoch, vehicles, std::string("vehicles"))
+    ->Arg(1)->Arg(15)->Arg(50)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_BrEpoch, drones, std::string("drones"))
+    ->Arg(1)->Arg(15)->Arg(50)->Unit(benchmark::kMillisecond);
+
+void BM_FspIteration(benchmark::State& state, const std::string& game, int components) {
+  const auto& s = scenario(game);
+  trainers::GradientBrOptions options;  // defaults: 200 epochs, 1 restart, LSE 10
+  const trainers::GradientBestResponse oracle(options);
+  const auto ego = random_mixture(s, components), opp = random_mixture(s, components);
+  for (auto _ : state) {
+    // One iteration = both BRs against full mixtures, trained concurrently.
+    trainers::BrRequest e{&s, 1, trainers::Role::kEgo, &opp, 1, std::nullopt, {}};
+    trainers::BrRequest o{&s, 1, trainers::Role::kOpp, &ego, 2, std::nullopt, {}};
+    trainers::BestResponse a, b;
+    std::thread worker([&]() { b = oracle.train(o); });
+    a = oracle.train(e);
+    worker.join();
+    benchmark::DoNotOptimize(a.value + b.value);
+  }
+}
+BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51, std::string("vehicles"), 51)
+    ->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_FspIteration, drones_101, std::string("drones"), 101)
+    ->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
