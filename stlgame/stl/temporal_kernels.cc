@@ -96,6 +96,25 @@ struct LogSum {
   double value() const { return m + std::log(s); }
 };
 
+// lo and hi of y[0 .. n), n >= 1 (NaN inputs give NaN outputs on either path anyway).
+// Two accumulator pairs, in registers: one pair is a loop-carried chain that gcc spills.
+inline void min_max(const double* y, int64_t n, double& lo, double& hi) {
+  double lo0 = y[0], hi0 = y[0], lo1 = y[0], hi1 = y[0];
+  int64_t s = 1;
+  for (; s + 1 < n; s += 2) {
+    lo0 = std::min(lo0, y[s]);
+    hi0 = std::max(hi0, y[s]);
+    lo1 = std::min(lo1, y[s + 1]);
+    hi1 = std::max(hi1, y[s + 1]);
+  }
+  if (s < n) {
+    lo0 = std::min(lo0, y[s]);
+    hi0 = std::max(hi0, y[s]);
+  }
+  lo = std::min(lo0, lo1);
+  hi = std::max(hi0, hi1);
+}
+
 // Per-thread scratch, grown once and reused for every row of a task.
 struct Scratch {
   std::vector<double> v[8];
@@ -169,12 +188,10 @@ bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
   const int64_t valid = length - a;
   w = std::min(w, valid);
   double* y = scratch.d(0, valid);
-  double hi = -kInf, lo = kInf;
-  for (int64_t s = 0; s < valid; ++s) {
-    y[s] = sk * static_cast<double>(x[a + s]);
-    hi = std::max(hi, y[s]);
-    lo = std::min(lo, y[s]);
-  }
+  for (int64_t s = 0; s < valid; ++s) y[s] = sk * static_cast<double>(x[a + s]);
+  double lo = 0.0, hi = 0.0;
+  min_max(y, valid, lo, hi);
+  const double inv_sk = 1.0 / sk;
   const bool linear = !log_domain_only && hi - lo <= kLinearRange;
   if (linear) {
     // All terms relative to the row max, in [e^-300, 1]: block prefix and suffix sums.
@@ -195,7 +212,7 @@ bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
         const int64_t end = std::min(t + w - 1, valid - 1);
         const double sum = end >= s1 ? suf[t] + pre[end] : suf[t];
         r[t] = 1.0 / sum;
-        out[t] = static_cast<scalar_t>((hi + std::log(sum)) / sk);
+        out[t] = static_cast<scalar_t>((hi + std::log(sum)) * inv_sk);
       }
     }
   } else {
@@ -232,7 +249,7 @@ bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
           L = pm[end] + std::log(ps[end] + ss[t] * std::exp(sm[t] - pm[end]));
         }
         r[t] = L;
-        out[t] = static_cast<scalar_t>(L / sk);
+        out[t] = static_cast<scalar_t>(L * inv_sk);
       }
     }
   }
