@@ -154,10 +154,14 @@ void make_dir(const std::string& path) {
 // The run state on disk.
 
 nlohmann::json summary_json(const trainers::IterationSummary& s) {
-  return {{"iteration", s.iteration},         {"exploitability", s.exploitability},
-          {"gain_ego", s.gain_ego},           {"gain_opp", s.gain_opp},
-          {"br_ego_value", s.br_ego_value},   {"br_opp_value", s.br_opp_value},
-          {"average_value", s.average_value}, {"wall_seconds", s.wall_seconds},
+  return {{"iteration", s.iteration},
+          {"exploitability", s.exploitability},
+          {"gain_ego", s.gain_ego},
+          {"gain_opp", s.gain_opp},
+          {"br_ego_value", s.br_ego_value},
+          {"br_opp_value", s.br_opp_value},
+          {"average_value", s.average_value},
+          {"wall_seconds", s.wall_seconds},
           {"simulated_steps", s.simulated_steps}};
 }
 
@@ -227,10 +231,10 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const auto ego = problem.mixture(Role::kEgo, state.ego_weights);
   const auto opp = problem.mixture(Role::kOpp, state.opp_weights);
   const int64_t n = config.plot_samples;
-  const at::Tensor ego_rows = at::multinomial(
-      at::tensor(at::ArrayRef<double>(ego.weights), at::kDouble), n, true, gen);
-  const at::Tensor opp_rows = at::multinomial(
-      at::tensor(at::ArrayRef<double>(opp.weights), at::kDouble), n, true, gen);
+  const at::Tensor ego_rows =
+      at::multinomial(at::tensor(at::ArrayRef<double>(ego.weights), at::kDouble), n, true, gen);
+  const at::Tensor opp_rows =
+      at::multinomial(at::tensor(at::ArrayRef<double>(opp.weights), at::kDouble), n, true, gen);
   const auto ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
   const trainers::RolloutResult r =
       trainers::rollout(scenario, config.init, n, {&ego_stack, ego_rows}, {&opp_stack, opp_rows},
@@ -248,8 +252,8 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
     for (int64_t t = 0; t < scenario.horizon; ++t) {
       for (int p = 0; p < 2; ++p) {
         const at::Tensor& traj = p == 0 ? ego_traj : opp_traj;
-        out << b << "," << ego_rows[b].item<int64_t>() << "," << opp_rows[b].item<int64_t>()
-            << "," << rho[b].item<double>() << "," << t << "," << (p == 0 ? "ego" : "opp");
+        out << b << "," << ego_rows[b].item<int64_t>() << "," << opp_rows[b].item<int64_t>() << ","
+            << rho[b].item<double>() << "," << t << "," << (p == 0 ? "ego" : "opp");
         for (int64_t i : pos) out << "," << traj[b][t][i].item<double>();
         out << "\n";
       }
@@ -306,8 +310,9 @@ class Progress {
     auto& slot = p.role == Role::kEgo ? ego_ : opp_;
     slot = p;
     if (live_) {
-      std::fprintf(stderr, "\r[fsp] iteration %d/%d  BR ego epoch %d/%d best %.4f  BR opp epoch "
-                           "%d/%d best %.4f   ",
+      std::fprintf(stderr,
+                   "\r[fsp] iteration %d/%d  BR ego epoch %d/%d best %.4f  BR opp epoch "
+                   "%d/%d best %.4f   ",
                    iteration_ + 1, iterations_, ego_.epoch, epochs_, ego_.best_value, opp_.epoch,
                    epochs_, opp_.best_value);
     } else if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
@@ -380,11 +385,11 @@ void run_fsp(FspArgs args) {
   const trainers::GradientBestResponse oracle(br);
 
   Progress progress(config.iterations, config.epochs);
-  trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs,
-                                      config.hidden, dtype};
-  trainers::StlFspProblem problem(scenario, oracle, fsp_options,
-                                  dir + "/policies",
-                                  [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
+  trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
+                                      dtype};
+  trainers::StlFspProblem problem(
+      scenario, oracle, fsp_options, dir + "/policies",
+      [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
   if (resuming) {
     problem.load_populations(state.ego_weights.size());
     std::fprintf(stderr, "[fsp] resuming %s at iteration %d/%d\n", dir.c_str(),

@@ -5,10 +5,11 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include <thread>
+
 #include "envs/scenario.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
-#include <thread>
 
 namespace {
 
@@ -18,8 +19,9 @@ const envs::Scenario& scenario(const std::string& name) {
   static std::map<std::string, envs::Scenario> cache;
   auto it = cache.find(name);
   if (it == cache.end()) {
-    it = cache.emplace(name, envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/" +
-                                                 name + ".yaml"))
+    it = cache
+             .emplace(name, envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/" +
+                                                name + ".yaml"))
              .first;
   }
   return it->second;
@@ -49,9 +51,15 @@ void BM_BrEpoch(benchmark::State& state, const std::string& game) {
   // evaluation: per epoch is about Time / 20.
 }
 BENCHMARK_CAPTURE(BM_BrEpoch, vehicles, std::string("vehicles"))
-    ->Arg(1)->Arg(15)->Arg(50)->Unit(benchmark::kMillisecond);
+    ->Arg(1)
+    ->Arg(15)
+    ->Arg(50)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_BrEpoch, drones, std::string("drones"))
-    ->Arg(1)->Arg(15)->Arg(50)->Unit(benchmark::kMillisecond);
+    ->Arg(1)
+    ->Arg(15)
+    ->Arg(50)
+    ->Unit(benchmark::kMillisecond);
 
 void BM_FspIteration(benchmark::State& state, const std::string& game, int components) {
   const auto& s = scenario(game);
@@ -70,9 +78,13 @@ void BM_FspIteration(benchmark::State& state, const std::string& game, int compo
   }
 }
 BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51, std::string("vehicles"), 51)
-    ->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_FspIteration, drones_101, std::string("drones"), 101)
-    ->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -41,8 +41,7 @@ LstmStack LstmStack::slice(int64_t first, int64_t n) const {
 }
 
 LstmStack LstmStack::clone() const {
-  return {w.detach().clone(), b.detach().clone(), head_w.detach().clone(),
-          head_b.detach().clone()};
+  return {w.detach().clone(), b.detach().clone(), head_w.detach().clone(), head_b.detach().clone()};
 }
 
 LstmStack LstmStack::concat(const std::vector<LstmStack>& parts) {
@@ -86,7 +85,8 @@ LstmStack LstmStack::load(const std::string& path, at::TensorOptions options) {
   try {
     torch::load(tensors, path);
   } catch (const c10::Error&) {
-    throw UserError("cannot read policy checkpoint '" + path + "' (missing or not an stlgame "
+    throw UserError("cannot read policy checkpoint '" + path +
+                    "' (missing or not an stlgame "
                     "checkpoint)");
   }
   if (tensors.size() != 4 || tensors[0].dim() != 3 || tensors[1].dim() != 2 ||
@@ -124,8 +124,8 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t
 
 at::Tensor LstmEpisode::act(const at::Tensor& obs) {
   const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);  // [B, in]
-  const at::Tensor gates = shared_ ? at::addmm(b_, z, w_)
-                                   : at::baddbmm(b_, w_, z.unsqueeze(2)).squeeze(2);  // [B, 4H]
+  const at::Tensor gates =
+      shared_ ? at::addmm(b_, z, w_) : at::baddbmm(b_, w_, z.unsqueeze(2)).squeeze(2);  // [B, 4H]
   const auto g = gates.chunk(4, 1);
   c_ = at::sigmoid(g[1]) * c_ + at::sigmoid(g[0]) * at::tanh(g[2]);
   h_ = at::sigmoid(g[3]) * at::tanh(c_);

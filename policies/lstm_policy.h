@@ -64,9 +64,9 @@ class LstmEpisode {
   at::Tensor act(const at::Tensor& obs);
 
  private:
-  bool shared_;             // every row plays the one component: plain matmuls
+  bool shared_;                 // every row plays the one component: plain matmuls
   at::Tensor w_, b_, hw_, hb_;  // shared: [4H, in], [4H], [m, H], [m]; else gathered per row
-  at::Tensor h_, c_;        // [B, H]
+  at::Tensor h_, c_;            // [B, H]
   at::Tensor mid_, half_, inv_scale_;
 };
 

@@ -1,10 +1,10 @@
 // The FSP loop on matrix games with an exact best-response oracle, where the equilibrium
 // is known: exploitability must fall and the averages must approach the Nash mixture.
+#include "trainers/fictitious_play.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
-
-#include "trainers/fictitious_play.h"
 
 namespace stlgame::trainers {
 namespace {

@@ -26,8 +26,8 @@ namespace {
 const envs::VehicleParams kCar;  // F1TENTH defaults
 
 double steer(double delta, double rate) {
-  return envs::f_steer(torch::tensor({delta}, torch::kDouble), torch::tensor({rate}, torch::kDouble),
-                       kCar)
+  return envs::f_steer(torch::tensor({delta}, torch::kDouble),
+                       torch::tensor({rate}, torch::kDouble), kCar)
       .item<double>();
 }
 double acc(double v, double a) {
@@ -36,26 +36,26 @@ double acc(double v, double a) {
 }
 
 TEST(Vehicles, SteeringConstraintBranches) {
-  EXPECT_DOUBLE_EQ(steer(0.0, 1.5), 1.5);           // free
-  EXPECT_DOUBLE_EQ(steer(0.0, 5.0), 3.2);           // rate clamped to v_delta_max
-  EXPECT_DOUBLE_EQ(steer(0.0, -5.0), -3.2);         // ... and v_delta_min
-  EXPECT_DOUBLE_EQ(steer(0.4189, 1.0), 0.0);        // at delta_max, turning further: blocked
-  EXPECT_DOUBLE_EQ(steer(0.5, 0.0), 0.0);           // past delta_max, zero rate: blocked
-  EXPECT_DOUBLE_EQ(steer(0.4189, -1.0), -1.0);      // at delta_max, turning back: free
-  EXPECT_DOUBLE_EQ(steer(-0.4189, -1.0), 0.0);      // at delta_min, further: blocked
-  EXPECT_DOUBLE_EQ(steer(-0.4189, 2.0), 2.0);       // at delta_min, back: free
+  EXPECT_DOUBLE_EQ(steer(0.0, 1.5), 1.5);       // free
+  EXPECT_DOUBLE_EQ(steer(0.0, 5.0), 3.2);       // rate clamped to v_delta_max
+  EXPECT_DOUBLE_EQ(steer(0.0, -5.0), -3.2);     // ... and v_delta_min
+  EXPECT_DOUBLE_EQ(steer(0.4189, 1.0), 0.0);    // at delta_max, turning further: blocked
+  EXPECT_DOUBLE_EQ(steer(0.5, 0.0), 0.0);       // past delta_max, zero rate: blocked
+  EXPECT_DOUBLE_EQ(steer(0.4189, -1.0), -1.0);  // at delta_max, turning back: free
+  EXPECT_DOUBLE_EQ(steer(-0.4189, -1.0), 0.0);  // at delta_min, further: blocked
+  EXPECT_DOUBLE_EQ(steer(-0.4189, 2.0), 2.0);   // at delta_min, back: free
 }
 
 TEST(Vehicles, AccelerationConstraintBranches) {
-  EXPECT_DOUBLE_EQ(acc(1.0, 2.0), 2.0);                      // free
-  EXPECT_DOUBLE_EQ(acc(1.0, 12.0), 9.51);                    // clamped to a_max below v_switch
-  EXPECT_DOUBLE_EQ(acc(1.0, -12.0), -9.51);                  // clamped to -a_max
-  EXPECT_NEAR(acc(10.0, 9.0), 9.51 * 7.319 / 10.0, 1e-12);   // above v_switch: a_max v_s / v
-  EXPECT_DOUBLE_EQ(acc(10.0, 5.0), 5.0);                     // below that limit: free
-  EXPECT_DOUBLE_EQ(acc(20.0, 1.0), 0.0);                     // at v_max, speeding up: blocked
-  EXPECT_DOUBLE_EQ(acc(20.0, -1.0), -1.0);                   // at v_max, braking: free
-  EXPECT_DOUBLE_EQ(acc(-5.0, -1.0), 0.0);                    // at v_min, more reverse: blocked
-  EXPECT_DOUBLE_EQ(acc(-5.0, 1.0), 1.0);                     // at v_min, forward: free
+  EXPECT_DOUBLE_EQ(acc(1.0, 2.0), 2.0);                     // free
+  EXPECT_DOUBLE_EQ(acc(1.0, 12.0), 9.51);                   // clamped to a_max below v_switch
+  EXPECT_DOUBLE_EQ(acc(1.0, -12.0), -9.51);                 // clamped to -a_max
+  EXPECT_NEAR(acc(10.0, 9.0), 9.51 * 7.319 / 10.0, 1e-12);  // above v_switch: a_max v_s / v
+  EXPECT_DOUBLE_EQ(acc(10.0, 5.0), 5.0);                    // below that limit: free
+  EXPECT_DOUBLE_EQ(acc(20.0, 1.0), 0.0);                    // at v_max, speeding up: blocked
+  EXPECT_DOUBLE_EQ(acc(20.0, -1.0), -1.0);                  // at v_max, braking: free
+  EXPECT_DOUBLE_EQ(acc(-5.0, -1.0), 0.0);                   // at v_min, more reverse: blocked
+  EXPECT_DOUBLE_EQ(acc(-5.0, 1.0), 1.0);                    // at v_min, forward: free
   // The limit must not put NaN into the gradient at v = 0 (where() trap).
   auto v = torch::zeros({1}, torch::kDouble).requires_grad_(true);
   envs::f_acc(v, torch::tensor({1.0}, torch::kDouble), kCar).sum().backward();
@@ -95,7 +95,8 @@ std::string scenario_text(const std::string& name) {
 }
 
 TEST(Scenario, VehicleSpecMatchesHandWrittenEvaluation) {
-  const envs::Scenario s = envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
   ASSERT_EQ(s.initial_conditions.size(), 5u);
   ASSERT_EQ(s.horizon, 50);
   const int64_t T = 50;
@@ -213,7 +214,8 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
   at::Generator gen = at::detail::createCPUGenerator(1);
   const policies::LstmShape shape{10, 2, 32};
-  policies::MixturePolicy opp{policies::LstmStack::random(2, shape, gen, torch::kFloat), {0.5, 0.5}};
+  policies::MixturePolicy opp{policies::LstmStack::random(2, shape, gen, torch::kFloat),
+                              {0.5, 0.5}};
   trainers::GradientBrOptions options;
   options.epochs = 60;
   const trainers::GradientBestResponse oracle(options);

@@ -37,12 +37,12 @@ struct BrRequest {
 };
 
 struct BestResponse {
-  policies::LstmStack policy;     // one component
-  double value = 0;               // expected hard utility for the role (rho, or -rho)
+  policies::LstmStack policy;  // one component
+  double value = 0;            // expected hard utility for the role (rho, or -rho)
   int best_epoch = 0;
   int best_restart = 0;
-  int64_t simulated_steps = 0;    // joint env steps spent training
-  std::vector<double> curve;      // per epoch: best restart's expected hard utility
+  int64_t simulated_steps = 0;  // joint env steps spent training
+  std::vector<double> curve;    // per epoch: best restart's expected hard utility
 };
 
 class BestResponseOracle {
@@ -55,8 +55,8 @@ class BestResponseOracle {
 struct GradientBrOptions {
   int epochs = 200;
   double lr = 1e-3;
-  int restarts = 1;          // best of N initialisations, chosen on hard robustness
-  bool warm_start = false;   // restart 0 starts from the previous BR of this role
+  int restarts = 1;         // best of N initialisations, chosen on hard robustness
+  bool warm_start = false;  // restart 0 starts from the previous BR of this role
   // Training semantics; reporting and selection always use hard robustness.
   stl::RobustnessOptions train_semantics{stl::Semantics::kLse, 10.0};
   int64_t opponent_samples = 0;  // 0: every mixture component once (exact expectation)

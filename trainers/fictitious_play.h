@@ -42,13 +42,13 @@ class FspProblem {
 
 struct IterationSummary {
   int iteration = 0;
-  double br_ego_value = 0;    // U(BR_ego, avg_opp)
-  double br_opp_value = 0;    // U(avg_ego, BR_opp)
-  double average_value = 0;   // U(avg_ego, avg_opp)
-  double gain_ego = 0;        // U(BR_ego, avg_opp) - U(avg_ego, avg_opp)
-  double gain_opp = 0;        // U(avg_ego, avg_opp) - U(avg_ego, BR_opp)
-  double exploitability = 0;  // gain_ego + gain_opp
-  double wall_seconds = 0;    // this iteration
+  double br_ego_value = 0;      // U(BR_ego, avg_opp)
+  double br_opp_value = 0;      // U(avg_ego, BR_opp)
+  double average_value = 0;     // U(avg_ego, avg_opp)
+  double gain_ego = 0;          // U(BR_ego, avg_opp) - U(avg_ego, avg_opp)
+  double gain_opp = 0;          // U(avg_ego, avg_opp) - U(avg_ego, BR_opp)
+  double exploitability = 0;    // gain_ego + gain_opp
+  double wall_seconds = 0;      // this iteration
   int64_t simulated_steps = 0;  // this iteration, all BR training and evaluation
 };
 

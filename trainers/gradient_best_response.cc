@@ -57,9 +57,11 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   }
   const at::Tensor trainee_index = long_tensor(trainee_rows);
   at::Tensor opp_index = long_tensor(opp_rows);
-  at::Tensor row_weight =
-      at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble).to(options).repeat({restarts});
-  const at::Tensor opp_weights_cpu = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
+  at::Tensor row_weight = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble)
+                              .to(options)
+                              .repeat({restarts});
+  const at::Tensor opp_weights_cpu =
+      at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
   if (sampled) row_weight = at::full({batch}, 1.0 / per_restart, options);
 
   std::vector<double> best(restarts, -std::numeric_limits<double>::infinity());
@@ -78,12 +80,11 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     // whose backward would materialise a [B, 4H, in] gradient every step.
     const PlayerBatch trainee_batch{&trainee, restarts == 1 ? at::Tensor() : trainee_index};
     const PlayerBatch opp_batch{&frozen, opp_index};
-    const RolloutResult r =
-        req.role == Role::kEgo
-            ? rollout(scenario, req.init, batch, trainee_batch, opp_batch, options_.train_semantics,
-                      options)
-            : rollout(scenario, req.init, batch, opp_batch, trainee_batch, options_.train_semantics,
-                      options);
+    const RolloutResult r = req.role == Role::kEgo
+                                ? rollout(scenario, req.init, batch, trainee_batch, opp_batch,
+                                          options_.train_semantics, options)
+                                : rollout(scenario, req.init, batch, opp_batch, trainee_batch,
+                                          options_.train_semantics, options);
     out.simulated_steps += r.simulated_steps;
     const at::Tensor rho_hard =
         train_hard ? r.robustness.rho.detach() : spec_robustness(scenario, r, hard).rho.detach();
@@ -118,8 +119,10 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     std::vector<at::Tensor> grads;
     for (const auto& p : trainee.parameters()) grads.push_back(p.grad());
     if (!all_finite(grads)) {
-      throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite gradient "
-                      "at epoch " + std::to_string(epoch) + "; lower --lr or --temperature");
+      throw UserError("gradient BR (" + to_string(req.role) +
+                      ") diverged: non-finite gradient "
+                      "at epoch " +
+                      std::to_string(epoch) + "; lower --lr or --temperature");
     }
     adam.step();
   }

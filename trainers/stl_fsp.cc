@@ -38,8 +38,8 @@ StlFspProblem::StlFspProblem(const envs::Scenario& scenario, const BestResponseO
                                   options_.hidden};
   for (Role role : {Role::kEgo, Role::kOpp}) {
     at::Generator gen = at::detail::createCPUGenerator(derived_seed(options_.seed, 0, role));
-    policies::LstmStack initial = policies::LstmStack::random(
-        1, shape, gen, at::TensorOptions().dtype(options_.dtype));
+    policies::LstmStack initial =
+        policies::LstmStack::random(1, shape, gen, at::TensorOptions().dtype(options_.dtype));
     if (!policy_dir_.empty()) initial.save(policy_path(policy_dir_, role, 0));
     (role == Role::kEgo ? ego_ : opp_).push_back(initial);
   }
@@ -56,7 +56,8 @@ void StlFspProblem::load_populations(size_t count) {
   }
 }
 
-policies::MixturePolicy StlFspProblem::mixture(Role role, const std::vector<double>& weights) const {
+policies::MixturePolicy StlFspProblem::mixture(Role role,
+                                               const std::vector<double>& weights) const {
   const auto& pop = population(role);
   STLGAME_CHECK(weights.size() <= pop.size(), "more weights than policies");
   std::vector<policies::LstmStack> parts(pop.begin(), pop.begin() + weights.size());
@@ -68,10 +69,20 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   const size_t index = static_cast<size_t>(iteration) + 1;  // population slot of the new BRs
   const policies::MixturePolicy ego_avg = mixture(Role::kEgo, ego_weights);
   const policies::MixturePolicy opp_avg = mixture(Role::kOpp, opp_weights);
-  BrRequest ego_req{&scenario_, options_.init, Role::kEgo, &opp_avg,
-                    derived_seed(options_.seed, index, Role::kEgo), ego_.back(), progress_};
-  BrRequest opp_req{&scenario_, options_.init, Role::kOpp, &ego_avg,
-                    derived_seed(options_.seed, index, Role::kOpp), opp_.back(), progress_};
+  BrRequest ego_req{&scenario_,
+                    options_.init,
+                    Role::kEgo,
+                    &opp_avg,
+                    derived_seed(options_.seed, index, Role::kEgo),
+                    ego_.back(),
+                    progress_};
+  BrRequest opp_req{&scenario_,
+                    options_.init,
+                    Role::kOpp,
+                    &ego_avg,
+                    derived_seed(options_.seed, index, Role::kOpp),
+                    opp_.back(),
+                    progress_};
   if (iteration == 0) ego_req.warm_start.reset(), opp_req.warm_start.reset();
 
   BestResponse ego_br, opp_br;

@@ -16,7 +16,7 @@
 namespace stlgame::trainers {
 
 struct StlFspOptions {
-  int64_t init = 0;            // initial-condition pair
+  int64_t init = 0;  // initial-condition pair
   uint64_t seed = 0;
   bool parallel_best_responses = true;  // train BR_ego and BR_opp on two threads
   int64_t hidden = 32;
@@ -49,7 +49,9 @@ class StlFspProblem final : public FspProblem {
   const std::vector<policies::LstmStack>& population(Role role) const {
     return role == Role::kEgo ? ego_ : opp_;
   }
-  const BrRecord& last_record(Role role) const { return role == Role::kEgo ? last_ego_ : last_opp_; }
+  const BrRecord& last_record(Role role) const {
+    return role == Role::kEgo ? last_ego_ : last_opp_;
+  }
 
   static std::string policy_path(const std::string& dir, Role role, size_t index);
   // The seed of the policy at `index` of `role`'s population (0 = the initial policy).
