@@ -150,6 +150,7 @@ class Evaluator {
   // Maps the LSE sentinel back to +-inf.
   Tensor finish(const Tensor& trace) const {
     if (hard_) return trace;
+    if (kernels::available(trace)) return kernels::sentinel_to_inf(trace, big_);
     const double inf = std::numeric_limits<double>::infinity();
     return at::where(trace >= 0.5 * big_, at::full({}, inf, options_),
                      at::where(trace <= -0.5 * big_, at::full({}, -inf, options_), trace));

@@ -97,8 +97,10 @@ struct LogSum {
 };
 
 // lo and hi of y[0 .. n), n >= 1 (NaN inputs give NaN outputs on either path anyway).
-// Two accumulator pairs, in registers: one pair is a loop-carried chain that gcc spills.
-inline void min_max(const double* y, int64_t n, double& lo, double& hi) {
+// Out of line and with two accumulator pairs: inlined into a caller that keeps `hi` live
+// across exp() calls (which clobber every xmm register), gcc keeps the running max in
+// memory, a store-to-load chain per element.
+[[gnu::noinline]] void min_max(const double* y, int64_t n, double& lo, double& hi) {
   double lo0 = y[0], hi0 = y[0], lo1 = y[0], hi1 = y[0];
   int64_t s = 1;
   for (; s + 1 < n; s += 2) {
@@ -176,51 +178,82 @@ void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, sc
 
 // =====================================================================================
 // LSE windows. y = sk * x[a ..] with sk = +k (max) or -k (min), so both are a
-// log-sum-exp of y: L(t) = log sum_{s in window t} e^y(s), out = L / sk.
+// log-sum-exp of y: L(t) = log sum_{s in window t} e^y(s), out = L / sk. The backward
+// recomputes the forward scan from x rather than saving it: an exp per sample is cheaper
+// than writing and re-reading [B, T] doubles, which at T = 2048 no longer fit in cache.
 
-// Returns whether the row took the linear path. For the backward it leaves, on the linear
-// path, e[s] = exp(y(s) - hi) and r[t] = 1 / sum(t) with L(t) = hi + log sum(t), so that
-// the backward needs no exp at all; on the log path r[t] = L(t).
+struct LseRow {
+  const double* y = nullptr;  // [valid]
+  const double* v = nullptr;  // linear path: the window sums of e; log path: L(t)
+  double hi = 0.0;
+  bool linear = false;
+};
+
+// Within each block [s0, s0 + w) of e[0 .. n): pre[s] = e[s0] + .. + e[s] and
+// suf[s] = e[s] + .. + e[min(s0 + w, n) - 1]. A running sum is a chain of dependent adds
+// (4 cycles each), so the full blocks are scanned side by side, offset by offset: their
+// chains are independent and overlap.
+void block_scans(const double* e, int64_t n, int64_t w, double* pre, double* suf) {
+  const int64_t full = n / w;
+  for (int64_t o = 0; o < full * w; o += w) {
+    pre[o] = e[o];
+    suf[o + w - 1] = e[o + w - 1];
+  }
+  for (int64_t i = 1; i < w; ++i) {
+    for (int64_t o = 0; o < full * w; o += w) {
+      pre[o + i] = pre[o + i - 1] + e[o + i];
+      suf[o + w - 1 - i] = suf[o + w - i] + e[o + w - 1 - i];
+    }
+  }
+  const int64_t s0 = full * w;  // the last, partial block
+  if (s0 < n) {
+    pre[s0] = e[s0];
+    for (int64_t s = s0 + 1; s < n; ++s) pre[s] = pre[s - 1] + e[s];
+    suf[n - 1] = e[n - 1];
+    for (int64_t s = n - 2; s >= s0; --s) suf[s] = suf[s + 1] + e[s];
+  }
+}
+
+// v[t] = sum of e over the window [t, min(t + w - 1, valid - 1)]: the suffix of t's block
+// plus, unless t starts a block or the cut window ends in it, a prefix of the next one.
+void block_window_sums(const double* e, int64_t valid, int64_t w, double* v, Scratch& scratch) {
+  double* pre = scratch.d(3, valid);
+  double* suf = scratch.d(4, valid);
+  block_scans(e, valid, w, pre, suf);
+  for (int64_t s0 = 0; s0 < valid; s0 += w) {
+    const int64_t s1 = std::min(s0 + w, valid);
+    for (int64_t t = s0; t < s1; ++t) {
+      const int64_t end = std::min(t + w - 1, valid - 1);
+      v[t] = end >= s1 ? suf[t] + pre[end] : suf[t];
+    }
+  }
+}
+
+// The forward scan of one row into scratch slots 0 and 2 (3-6 are temporaries); on the
+// linear path also e[s] = exp(y(s) - hi), all in [e^-300, 1].
 template <typename scalar_t>
-bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
-                            double empty, bool log_domain_only, scalar_t* out, double* e,
-                            double* r, Scratch& scratch) {
+LseRow lse_window_scan(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
+                       bool log_domain_only, double* e, Scratch& scratch) {
   const int64_t valid = length - a;
-  w = std::min(w, valid);
   double* y = scratch.d(0, valid);
+  double* v = scratch.d(2, valid);
   for (int64_t s = 0; s < valid; ++s) y[s] = sk * static_cast<double>(x[a + s]);
-  double lo = 0.0, hi = 0.0;
-  min_max(y, valid, lo, hi);
-  const double inv_sk = 1.0 / sk;
-  const bool linear = !log_domain_only && hi - lo <= kLinearRange;
-  if (linear) {
-    // All terms relative to the row max, in [e^-300, 1]: block prefix and suffix sums.
-    double* pre = scratch.d(1, valid);
-    double* suf = scratch.d(2, valid);
+  LseRow row;
+  row.y = y;
+  row.v = v;
+  double lo = 0.0;
+  min_max(y, valid, lo, row.hi);
+  const double hi = row.hi;
+  row.linear = !log_domain_only && hi - lo <= kLinearRange;
+  if (row.linear) {
     for (int64_t s = 0; s < valid; ++s) e[s] = std::exp(y[s] - hi);
-    for (int64_t s0 = 0; s0 < valid; s0 += w) {
-      const int64_t s1 = std::min(s0 + w, valid);
-      pre[s0] = e[s0];
-      for (int64_t s = s0 + 1; s < s1; ++s) pre[s] = pre[s - 1] + e[s];
-      suf[s1 - 1] = e[s1 - 1];
-      for (int64_t s = s1 - 2; s >= s0; --s) suf[s] = suf[s + 1] + e[s];
-    }
-    // A window starting in block [s0, s1) may end in the next block: scan all blocks first.
-    for (int64_t s0 = 0; s0 < valid; s0 += w) {
-      const int64_t s1 = std::min(s0 + w, valid);
-      for (int64_t t = s0; t < s1; ++t) {
-        const int64_t end = std::min(t + w - 1, valid - 1);
-        const double sum = end >= s1 ? suf[t] + pre[end] : suf[t];
-        r[t] = 1.0 / sum;
-        out[t] = static_cast<scalar_t>((hi + std::log(sum)) * inv_sk);
-      }
-    }
+    block_window_sums(e, valid, w, v, scratch);
   } else {
     // Log domain: (max, scaled sum) pairs, rescaled whenever the max grows.
-    double* pm = scratch.d(1, valid);
-    double* ps = scratch.d(2, valid);
-    double* sm = scratch.d(3, valid);
-    double* ss = scratch.d(4, valid);
+    double* pm = scratch.d(3, valid);
+    double* ps = scratch.d(4, valid);
+    double* sm = scratch.d(5, valid);
+    double* ss = scratch.d(6, valid);
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       LogSum acc;
@@ -240,47 +273,60 @@ bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t t = s0; t < s1; ++t) {
         const int64_t end = std::min(t + w - 1, valid - 1);
-        double L;
         if (end < s1) {
-          L = sm[t] + std::log(ss[t]);
+          v[t] = sm[t] + std::log(ss[t]);
         } else if (sm[t] >= pm[end]) {
-          L = sm[t] + std::log(ss[t] + ps[end] * std::exp(pm[end] - sm[t]));
+          v[t] = sm[t] + std::log(ss[t] + ps[end] * std::exp(pm[end] - sm[t]));
         } else {
-          L = pm[end] + std::log(ps[end] + ss[t] * std::exp(sm[t] - pm[end]));
+          v[t] = pm[end] + std::log(ps[end] + ss[t] * std::exp(sm[t] - pm[end]));
         }
-        r[t] = L;
-        out[t] = static_cast<scalar_t>(L * inv_sk);
       }
     }
   }
+  return row;
+}
+
+// Returns whether the row took the linear path, leaving e for the backward.
+template <typename scalar_t>
+bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
+                            double empty, bool log_domain_only, scalar_t* out, double* e,
+                            Scratch& scratch) {
+  const int64_t valid = length - a;
+  w = std::min(w, valid);
+  const LseRow row = lse_window_scan(x, length, a, w, sk, log_domain_only, e, scratch);
+  const double inv_sk = 1.0 / sk;
+  if (row.linear) {
+    for (int64_t t = 0; t < valid; ++t) {
+      out[t] = static_cast<scalar_t>((row.hi + std::log(row.v[t])) * inv_sk);
+    }
+  } else {
+    for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(row.v[t] * inv_sk);
+  }
   for (int64_t t = valid; t < length; ++t) out[t] = static_cast<scalar_t>(empty);
-  return linear;
+  return row.linear;
 }
 
 // gx[a + s] = sum over t in [max(0, s - w + 1), s] of g(t) exp(y(s) - L(t)): the windows
 // holding s start in [s - w + 1, s], a suffix of the previous block and a prefix of this
 // one, or only this block's prefix when s - w + 1 <= s0. Every exponent is <= 0 (L(t) is
 // a log-sum-exp over a set holding y(s)), so no term overflows.
+// `e` is what the forward left for a linear row (the sums are cheap to redo; the exps not).
 template <typename scalar_t>
-void lse_window_backward_row(const scalar_t* x, const double* e, const double* r, bool linear,
-                             const scalar_t* g, int64_t length, int64_t a, int64_t w, double sk,
-                             scalar_t* gx, Scratch& scratch) {
+void lse_window_backward_row(const scalar_t* x, const double* e, bool linear, const scalar_t* g,
+                             int64_t length, int64_t a, int64_t w, double sk, scalar_t* gx,
+                             Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
   for (int64_t u = 0; u < a; ++u) gx[u] = scalar_t(0);
   if (linear) {
-    // exp(y(s) - L(t)) = e[s] * r[t]: e[s] >= e^-300 and r[t] <= e^300, no overflow.
-    double* c = scratch.d(0, valid);
-    double* pre = scratch.d(1, valid);
-    double* suf = scratch.d(2, valid);
-    for (int64_t t = 0; t < valid; ++t) c[t] = static_cast<double>(g[t]) * r[t];
-    for (int64_t s0 = 0; s0 < valid; s0 += w) {
-      const int64_t s1 = std::min(s0 + w, valid);
-      pre[s0] = c[s0];
-      for (int64_t t = s0 + 1; t < s1; ++t) pre[t] = pre[t - 1] + c[t];
-      suf[s1 - 1] = c[s1 - 1];
-      for (int64_t t = s1 - 2; t >= s0; --t) suf[t] = suf[t + 1] + c[t];
-    }
+    // exp(y(s) - L(t)) = e[s] / sum(t): e[s] >= e^-300 and sum(t) >= e^-300.
+    double* sums = scratch.d(2, valid);
+    block_window_sums(e, valid, w, sums, scratch);
+    double* c = scratch.d(3, valid);
+    double* pre = scratch.d(4, valid);
+    double* suf = scratch.d(5, valid);
+    for (int64_t t = 0; t < valid; ++t) c[t] = static_cast<double>(g[t]) / sums[t];
+    block_scans(c, valid, w, pre, suf);
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t s = s0; s < s1; ++s) {
@@ -292,11 +338,13 @@ void lse_window_backward_row(const scalar_t* x, const double* e, const double* r
   } else {
     // Signed sums of g(t) exp(ref - L(t)), ref the running min of L, rescaled when it falls:
     // each term stays <= |g|, and exp(y(s) - ref) <= 1.
-    const double* L = r;
-    double* pr = scratch.d(0, valid);
-    double* pv = scratch.d(1, valid);
-    double* sr = scratch.d(2, valid);
-    double* sv = scratch.d(3, valid);
+    const LseRow row = lse_window_scan(x, length, a, w, sk, /*log_domain_only=*/true, nullptr,
+                                       scratch);
+    const double* L = row.v;
+    double* pr = scratch.d(3, valid);
+    double* pv = scratch.d(4, valid);
+    double* sr = scratch.d(5, valid);
+    double* sv = scratch.d(6, valid);
     auto scan = [&](int64_t t, double& ref, double& sum, bool first) {
       const double gt = static_cast<double>(g[t]);
       if (first) {
@@ -326,7 +374,7 @@ void lse_window_backward_row(const scalar_t* x, const double* e, const double* r
     for (int64_t s0 = 0; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
       for (int64_t s = s0; s < s1; ++s) {
-        const double y = sk * static_cast<double>(x[a + s]);
+        const double y = row.y[s];
         const int64_t first = std::max<int64_t>(0, s - w + 1);
         double v = std::exp(y - pr[s]) * pv[s];
         if (first < s0) v += std::exp(y - sr[first]) * sv[first];
@@ -372,9 +420,8 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
       });
       ctx->save_for_backward({idx});
     } else {
-      // e and r as lse_window_forward_row leaves them, and which rows went linear.
+      // exp(y - row max) per sample, saved: the one costly part of the scan to redo.
       Tensor e = at::empty({batch, length}, x.options().dtype(at::kDouble));
-      Tensor r = at::empty({batch, length}, x.options().dtype(at::kDouble));
       Tensor linear = at::empty({batch}, x.options().dtype(at::kBool));
       const double sk = take_max ? sem.temperature : -sem.temperature;
       const double empty = take_max ? -sem.big : sem.big;
@@ -382,18 +429,17 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
         const scalar_t* px = x.data_ptr<scalar_t>();
         scalar_t* po = out.data_ptr<scalar_t>();
         double* pe = e.data_ptr<double>();
-        double* pr = r.data_ptr<double>();
         bool* pl = linear.data_ptr<bool>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
           for (int64_t row = begin; row < end; ++row) {
             const int64_t o = row * length;
             pl[row] = lse_window_forward_row(px + o, length, a, w, sk, empty, log_domain_only,
-                                             po + o, pe + o, pr + o, scratch);
+                                             po + o, pe + o, scratch);
           }
         });
       });
-      ctx->save_for_backward({x, e, r, linear});
+      ctx->save_for_backward({x, e, linear});
     }
     return out;
   }
@@ -420,13 +466,12 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
         });
       });
     } else {
-      const Tensor &x = saved[0], &e = saved[1], &r = saved[2], &linear = saved[3];
+      const Tensor &x = saved[0], &e = saved[1], &linear = saved[2];
       const double sk = ctx->saved_data["sk"].toDouble();
       gx = at::empty_like(g);
       AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_lse_window_backward", [&] {
         const scalar_t* pxv = x.data_ptr<scalar_t>();
         const double* pe = e.data_ptr<double>();
-        const double* pr = r.data_ptr<double>();
         const bool* pl = linear.data_ptr<bool>();
         const scalar_t* pg = g.data_ptr<scalar_t>();
         scalar_t* px = gx.data_ptr<scalar_t>();
@@ -434,8 +479,8 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
           Scratch scratch;
           for (int64_t row = begin; row < end; ++row) {
             const int64_t o = row * length;
-            lse_window_backward_row(pxv + o, pe + o, pr + o, pl[row], pg + o, length, a, w, sk,
-                                    px + o, scratch);
+            lse_window_backward_row(pxv + o, pe + o, pl[row], pg + o, length, a, w, sk, px + o,
+                                    scratch);
           }
         });
       });
@@ -889,7 +934,57 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
   }
 };
 
+// =====================================================================================
+// Sentinel to infinity.
+
+class SentinelFunction : public torch::autograd::Function<SentinelFunction> {
+ public:
+  static Tensor forward(AutogradContext* ctx, const Tensor& input, double big) {
+    const Tensor x = input.contiguous();
+    Tensor out = at::empty_like(x);
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_sentinel_to_inf", [&] {
+      const scalar_t* px = x.data_ptr<scalar_t>();
+      scalar_t* po = out.data_ptr<scalar_t>();
+      const auto hi = static_cast<scalar_t>(0.5 * big);
+      const auto inf = std::numeric_limits<scalar_t>::infinity();
+      at::parallel_for(0, x.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
+        for (int64_t i = begin; i < end; ++i) {
+          const scalar_t v = px[i];
+          po[i] = v >= hi ? inf : (v <= -hi ? -inf : v);
+        }
+      });
+    });
+    ctx->saved_data["big"] = big;
+    ctx->save_for_backward({x});
+    return out;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
+    check_not_double_backward();
+    const Tensor x = ctx->get_saved_variables()[0];
+    const Tensor g = grad_outputs[0].contiguous();
+    const double big = ctx->saved_data["big"].toDouble();
+    Tensor gx = at::empty_like(g);
+    AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_sentinel_to_inf_backward", [&] {
+      const scalar_t* px = x.data_ptr<scalar_t>();
+      const scalar_t* pg = g.data_ptr<scalar_t>();
+      scalar_t* po = gx.data_ptr<scalar_t>();
+      const auto hi = static_cast<scalar_t>(0.5 * big);
+      at::parallel_for(0, g.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
+        for (int64_t i = begin; i < end; ++i) {
+          po[i] = (px[i] < hi && px[i] > -hi) ? pg[i] : scalar_t(0);
+        }
+      });
+    });
+    return {gx, Tensor()};
+  }
+};
+
 }  // namespace
+
+at::Tensor sentinel_to_inf(const at::Tensor& x, double big) {
+  return SentinelFunction::apply(x, big);
+}
 
 bool available(const at::Tensor& x) {
   return !t_force_fallback && x.defined() && x.device().is_cpu() &&

@@ -44,6 +44,11 @@ at::Tensor window(const at::Tensor& x, int64_t a, int64_t last, bool take_max,
 at::Tensor until(const at::Tensor& phi, const at::Tensor& psi, const at::Tensor& phi_head,
                  int64_t a, int64_t last, const TemporalSemantics& semantics);
 
+// The last step of an LSE evaluation: +inf where x >= big / 2, -inf where x <= -big / 2,
+// x elsewhere, the gradient passing only there. One pass each way instead of the
+// compare/where chain of the tensor-op version.
+at::Tensor sentinel_to_inf(const at::Tensor& x, double big);
+
 // Test hooks. Each sets a thread-local switch for its lifetime; ops read it when they
 // run forward, so a graph built under the guard keeps its behaviour in backward.
 //   ScopedTensorOpFallback: available() returns false, so robustness.cc takes the
