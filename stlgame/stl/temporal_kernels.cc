@@ -117,15 +117,20 @@ struct LogSum {
   hi = std::max(hi0, hi1);
 }
 
+// Sample indices for the hard paths' gradient routing; int32 halves their memory traffic.
+// Until encodes three inputs in one index, hence the limit on T (checked on entry).
+using Index = int32_t;
+constexpr int64_t kMaxLength = (int64_t{1} << 29);
+
 // Per-thread scratch, grown once and reused for every row of a task.
 struct Scratch {
   std::vector<double> v[8];
-  std::vector<int64_t> i[2];
+  std::vector<Index> i[2];
   double* d(int slot, int64_t n) {
     if (static_cast<int64_t>(v[slot].size()) < n) v[slot].resize(n);
     return v[slot].data();
   }
-  int64_t* idx(int slot, int64_t n) {
+  Index* idx(int slot, int64_t n) {
     if (static_cast<int64_t>(i[slot].size()) < n) i[slot].resize(n);
     return i[slot].data();
   }
@@ -134,29 +139,48 @@ struct Scratch {
 // =====================================================================================
 // Hard windows: arg-max/arg-min by block scan.
 
-template <bool kMax, typename scalar_t>
-inline bool better(scalar_t u, scalar_t v) {
+template <bool kMax>
+inline bool better(double u, double v) {
   return kMax ? u > v : u < v;
 }
 
 // out[t] = agg(x[t + a .. min(t + a + w - 1, T - 1)]); idx[t] the winning sample of x.
+// Values are held as double, which is exact for float too.
 template <bool kMax, typename scalar_t>
 void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, scalar_t empty,
-                     scalar_t* out, int64_t* idx, Scratch& scratch) {
+                     scalar_t* out, Index* idx, Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
   const scalar_t* y = x + a;
-  int64_t* pre = scratch.idx(0, valid);  // arg-agg of y[block start .. s]
-  int64_t* suf = scratch.idx(1, valid);  // arg-agg of y[s .. block end]
+  double* pv = scratch.d(0, valid);  // agg of y[block start .. s] and its arg
+  Index* pi = scratch.idx(0, valid);
+  double* sv = scratch.d(1, valid);  // agg of y[s .. block end] and its arg
+  Index* si = scratch.idx(1, valid);
   for (int64_t s0 = 0; s0 < valid; s0 += w) {
     const int64_t s1 = std::min(s0 + w, valid);
-    pre[s0] = s0;
-    for (int64_t s = s0 + 1; s < s1; ++s) {
-      pre[s] = better<kMax>(y[s], y[pre[s - 1]]) ? s : pre[s - 1];
-    }
-    suf[s1 - 1] = s1 - 1;
-    for (int64_t s = s1 - 2; s >= s0; --s) {
-      suf[s] = better<kMax>(y[s], y[suf[s + 1]]) ? s : suf[s + 1];
+    // Prefix and suffix in one loop, the running best in registers: two short
+    // independent dependency chains instead of a load-compare chain through memory.
+    double bp = y[s0], bs = y[s1 - 1];
+    Index ip = static_cast<Index>(s0), is = static_cast<Index>(s1 - 1);
+    pv[s0] = bp;
+    pi[s0] = ip;
+    sv[s1 - 1] = bs;
+    si[s1 - 1] = is;
+    for (int64_t i = 1; i < s1 - s0; ++i) {
+      const int64_t p = s0 + i, q = s1 - 1 - i;
+      const double yp = y[p], yq = y[q];
+      if (better<kMax>(yp, bp)) {
+        bp = yp;
+        ip = static_cast<Index>(p);
+      }
+      if (better<kMax>(yq, bs)) {
+        bs = yq;
+        is = static_cast<Index>(q);
+      }
+      pv[p] = bp;
+      pi[p] = ip;
+      sv[q] = bs;
+      si[q] = is;
     }
   }
   // A window starting in block [s0, s1) may end in the next block: scan all blocks first.
@@ -164,10 +188,13 @@ void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, sc
     const int64_t s1 = std::min(s0 + w, valid);
     for (int64_t t = s0; t < s1; ++t) {
       const int64_t e = std::min(t + w - 1, valid - 1);
-      int64_t j = suf[t];
-      if (e >= s1 && better<kMax>(y[pre[e]], y[j])) j = pre[e];
-      out[t] = y[j];
-      idx[t] = a + j;
+      if (e >= s1 && better<kMax>(pv[e], sv[t])) {
+        out[t] = static_cast<scalar_t>(pv[e]);
+        idx[t] = static_cast<Index>(a + pi[e]);
+      } else {
+        out[t] = static_cast<scalar_t>(sv[t]);
+        idx[t] = static_cast<Index>(a + si[t]);
+      }
     }
   }
   for (int64_t t = valid; t < length; ++t) {
@@ -400,11 +427,11 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
     ctx->saved_data["hard"] = sem.hard;
     ctx->saved_data["sk"] = take_max ? sem.temperature : -sem.temperature;
     if (sem.hard) {
-      Tensor idx = at::empty({batch, length}, x.options().dtype(at::kLong));
+      Tensor idx = at::empty({batch, length}, x.options().dtype(at::kInt));
       AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_hard_window", [&] {
         const scalar_t* px = x.data_ptr<scalar_t>();
         scalar_t* po = out.data_ptr<scalar_t>();
-        int64_t* pi = idx.data_ptr<int64_t>();
+        Index* pi = idx.data_ptr<Index>();
         const auto empty = static_cast<scalar_t>(take_max ? -sem.big : sem.big);
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
@@ -457,7 +484,7 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
       gx = at::zeros_like(g);
       AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_hard_window_backward", [&] {
         const scalar_t* pg = g.data_ptr<scalar_t>();
-        const int64_t* pi = idx.data_ptr<int64_t>();
+        const Index* pi = idx.data_ptr<Index>();
         scalar_t* px = gx.data_ptr<scalar_t>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           for (int64_t o = begin * length; o < end * length; ++o) {
@@ -496,7 +523,7 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
 template <typename scalar_t>
 void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
                     int64_t length, int64_t a, int64_t last, scalar_t empty, scalar_t* out,
-                    int64_t* src, Scratch& scratch) {
+                    Index* src, Scratch& scratch) {
   const int64_t valid = length - a;
   const int64_t T = length;
   if (last >= length - 1) {
@@ -505,7 +532,7 @@ void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* he
     // rho(t) = min(head(t), max(psi(t + a), tail(t + a + 1))). Stored as doubles: exact
     // for both float and double values.
     double* tv = scratch.d(0, length + 1);
-    int64_t* ts = scratch.idx(0, length + 1);
+    Index* ts = scratch.idx(0, length + 1);
     tv[length] = -kInf;
     ts[length] = -1;
     for (int64_t s = length - 1; s >= 0; --s) {
@@ -833,13 +860,13 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
     ctx->saved_data["k"] = sem.temperature;
     ctx->saved_data["log_only"] = log_domain_only;
     if (sem.hard) {
-      Tensor src = at::empty({batch, length}, phi.options().dtype(at::kLong));
+      Tensor src = at::empty({batch, length}, phi.options().dtype(at::kInt));
       AT_DISPATCH_FLOATING_TYPES(phi.scalar_type(), "stl_hard_until", [&] {
         const scalar_t* pphi = phi.data_ptr<scalar_t>();
         const scalar_t* ppsi = psi.data_ptr<scalar_t>();
         const scalar_t* phead = head.data_ptr<scalar_t>();
         scalar_t* po = out.data_ptr<scalar_t>();
-        int64_t* ps = src.data_ptr<int64_t>();
+        Index* ps = src.data_ptr<Index>();
         const auto empty = static_cast<scalar_t>(-sem.big);
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
@@ -885,7 +912,7 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
       const Tensor& src = saved[0];
       AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_hard_until_backward", [&] {
         const scalar_t* pg = g.data_ptr<scalar_t>();
-        const int64_t* ps = src.data_ptr<int64_t>();
+        const Index* ps = src.data_ptr<Index>();
         scalar_t* out[3] = {gphi.data_ptr<scalar_t>(), gpsi.data_ptr<scalar_t>(),
                             ghead.data_ptr<scalar_t>()};
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
