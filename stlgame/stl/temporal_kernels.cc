@@ -547,7 +547,7 @@ void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* he
         ms = s;
       }
       tv[s] = m;
-      ts[s] = ms;
+      ts[s] = static_cast<Index>(ms);
     }
     for (int64_t t = 0; t < valid; ++t) {
       const int64_t v = t + a;
@@ -562,7 +562,7 @@ void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* he
         ms = 2 * T + t;
       }
       out[t] = static_cast<scalar_t>(m);
-      src[t] = ms;
+      src[t] = static_cast<Index>(ms);
     }
   } else {
     for (int64_t t = 0; t < valid; ++t) {
@@ -597,7 +597,7 @@ void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* he
         }
       }
       out[t] = best;
-      src[t] = bs;
+      src[t] = static_cast<Index>(bs);
     }
   }
   for (int64_t t = valid; t < length; ++t) {
@@ -1023,6 +1023,8 @@ at::Tensor window(const at::Tensor& x, int64_t a, int64_t last, bool take_max,
                   const TemporalSemantics& semantics) {
   TORCH_CHECK(a >= 0 && last >= a, "stl window: need 0 <= a <= last, got ", a, ", ", last);
   const int64_t length = x.size(1);
+  TORCH_CHECK(length <= kMaxLength, "stl window: traces longer than ", kMaxLength,
+              " samples are not supported");
   if (a > length - 1) {
     return at::full_like(x, take_max ? -semantics.big : semantics.big,
                          at::MemoryFormat::Contiguous);
@@ -1038,6 +1040,8 @@ at::Tensor until(const at::Tensor& phi, const at::Tensor& psi, const at::Tensor&
   TORCH_CHECK(phi.sizes() == psi.sizes() && phi.sizes() == phi_head.sizes(),
               "stl until: phi, psi and phi_head must have one shape");
   const int64_t length = phi.size(1);
+  TORCH_CHECK(length <= kMaxLength, "stl until: traces longer than ", kMaxLength,
+              " samples are not supported");
   if (a > length - 1) {
     return at::full_like(phi, -semantics.big, at::MemoryFormat::Contiguous);
   }
