@@ -360,17 +360,18 @@ void run_fsp(FspArgs args) {
       resuming ? envs::load_scenario(dir + "/scenario.yaml") : envs::load_scenario(config.scenario);
   const auto dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
   scenario.initial_states(config.init, 1, at::TensorOptions().dtype(dtype));  // range check
-  if (!resuming && exists(dir + "/state.json")) {
+  if (!resuming && exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' already holds a run; use --resume " + dir + " or a new --out");
   }
 
   make_dir(dir);
   make_dir(dir + "/policies");
   trainers::FspState state;
-  if (resuming) state = read_state(dir);
-  if (!resuming) {
-    io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
-  }
+  // A run killed before its first state.json has done no iteration yet.
+  if (resuming && exists(dir + "/state.json")) state = read_state(dir);
+  if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
+  write_state(dir, state);
+  // config.yaml last: its presence marks a folder that --resume can continue.
   io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
 
   trainers::GradientBrOptions br;

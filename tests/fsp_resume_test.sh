@@ -16,7 +16,8 @@ args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25
 "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>&1 &
 pid=$!
 kills=0
-for delay in 1.3 0.9 1.7 1.1 2.2 1.5; do
+# 0.4 s lands before the first iteration ends (startup), the others inside iterations.
+for delay in 0.4 1.3 0.9 1.7 1.1 2.2 1.5; do
   sleep "$delay"
   if kill -0 "$pid" 2>/dev/null; then
     kill -9 "$pid" 2>/dev/null && kills=$((kills + 1))

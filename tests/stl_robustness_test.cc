@@ -1,6 +1,7 @@
 // Robustness values and gradients: the oracle cases, a brute-force reference on random
 // formulas (which exercises every window length of the block scan), finite-difference
-// gradients, and the LSE/infinity edge cases.
+// gradients, the LSE/infinity edge cases, and the CPU kernels of temporal_kernels.h
+// against the tensor-op fallback they stand in for.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -9,11 +10,13 @@
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <random>
 
 #include "stlgame/error.h"
 #include "stlgame/stl/parser.h"
 #include "stlgame/stl/robustness.h"
+#include "stlgame/stl/temporal_kernels.h"
 #include "tests/test_config.h"
 
 namespace stlgame::stl {
@@ -348,6 +351,194 @@ TEST(Robustness, BadInputsAreUserErrors) {
   } catch (const UserError& e) {
     EXPECT_NE(std::string(e.what()).find("'x'"), std::string::npos) << e.what();
   }
+}
+
+// ---------------------------------------------------------------------------------
+// The CPU kernels against the tensor-op fallback (forced with ScopedTensorOpFallback),
+// values and gradients, on the same inputs.
+
+struct PathResult {
+  at::Tensor trace, grad_x, grad_y;
+};
+
+enum class Path { kKernels, kLogDomainKernels, kFallback };
+
+PathResult evaluate(const Formula& f, const at::Tensor& x, const at::Tensor& y,
+                    const RobustnessOptions& options, const at::Tensor& weights, Path path) {
+  std::optional<kernels::ScopedTensorOpFallback> fallback;
+  std::optional<kernels::ScopedLogDomainOnly> log_domain;
+  if (path == Path::kFallback) fallback.emplace();
+  if (path == Path::kLogDomainKernels) log_domain.emplace();
+  at::Tensor xg = x.clone().requires_grad_(true), yg = y.clone().requires_grad_(true);
+  const at::Tensor trace = robustness(f, {{"x", xg}, {"y", yg}}, options).trace;
+  const at::Tensor finite = at::isfinite(trace);
+  const at::Tensor loss = (at::where(finite, trace, at::zeros_like(trace)) * weights).sum();
+  if (loss.requires_grad()) loss.backward();
+  auto grad = [](const at::Tensor& v) {
+    return v.grad().defined() ? v.grad() : at::zeros_like(v);
+  };
+  return {trace.detach(), grad(xg), grad(yg)};
+}
+
+// max |got - want| / max(1, |want|) over the entries where want is finite.
+double max_relative_error(const at::Tensor& got, const at::Tensor& want) {
+  const at::Tensor finite = at::isfinite(want);
+  if (!finite.any().item<bool>()) return 0.0;
+  const at::Tensor g = got.to(torch::kDouble).masked_select(finite);
+  const at::Tensor w = want.to(torch::kDouble).masked_select(finite);
+  return ((g - w).abs() / w.abs().clamp_min(1.0)).max().item<double>();
+}
+
+void expect_same(const PathResult& got, const PathResult& want, double tol) {
+  ASSERT_TRUE(at::equal(at::isfinite(got.trace), at::isfinite(want.trace)))
+      << "got\n" << got.trace << "\nwant\n" << want.trace;
+  EXPECT_TRUE(at::equal(got.trace.masked_select(at::isinf(got.trace)),
+                        want.trace.masked_select(at::isinf(want.trace))));
+  EXPECT_FALSE(at::isnan(got.grad_x).any().item<bool>());
+  EXPECT_FALSE(at::isnan(got.grad_y).any().item<bool>());
+  EXPECT_LE(max_relative_error(got.trace, want.trace), tol) << "values";
+  EXPECT_LE(max_relative_error(got.grad_x, want.grad_x), tol) << "grad x";
+  EXPECT_LE(max_relative_error(got.grad_y, want.grad_y), tol) << "grad y";
+}
+
+// Both kernel paths (linear-domain fast path where it applies, and log-domain only)
+// against the fallback.
+void expect_kernels_match_fallback(const Formula& f, const at::Tensor& x, const at::Tensor& y,
+                                   const RobustnessOptions& options, double tol) {
+  SCOPED_TRACE(to_string(f) + " T=" + std::to_string(x.size(1)) + " " +
+               to_string(options.semantics) + " k=" + std::to_string(options.temperature) +
+               (x.scalar_type() == torch::kFloat ? " float32" : " float64"));
+  const at::Tensor weights = torch::rand(x.sizes(), x.options()) + 0.5;
+  const PathResult want = evaluate(f, x, y, options, weights, Path::kFallback);
+  expect_same(evaluate(f, x, y, options, weights, Path::kKernels), want, tol);
+  if (options.semantics == Semantics::kLse) {
+    expect_same(evaluate(f, x, y, options, weights, Path::kLogDomainKernels), want, tol);
+  }
+}
+
+TEST(RobustnessKernels, MatchTensorOpFallbackOnRandomFormulas) {
+  // Bounds up to 14 with T up to 16: windows longer than T, a > 0, a past the end,
+  // unbounded intervals and T = 1 all come up.
+  RandomFormulas gen(/*bound=*/14);
+  torch::manual_seed(3);
+  for (int trial = 0; trial < 120; ++trial) {
+    const int64_t T = 1 + trial % 16;
+    const Formula f = gen.make(3);
+    const at::Tensor x = torch::randn({3, T}, torch::kDouble);
+    const at::Tensor y = torch::randn({3, T}, torch::kDouble);
+    expect_kernels_match_fallback(f, x, y, {Semantics::kHard, 1.0}, 1e-12);
+    expect_kernels_match_fallback(f, x, y, {Semantics::kLse, 3.0}, 1e-9);
+  }
+}
+
+TEST(RobustnessKernels, MatchTensorOpFallbackInFloat32) {
+  RandomFormulas gen(/*bound=*/12);
+  torch::manual_seed(4);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int64_t T = 1 + (trial * 7) % 40;
+    const Formula f = gen.make(3);
+    const at::Tensor x = torch::randn({4, T});
+    const at::Tensor y = torch::randn({4, T});
+    expect_kernels_match_fallback(f, x, y, {Semantics::kHard, 1.0}, 1e-6);
+    expect_kernels_match_fallback(f, x, y, {Semantics::kLse, 10.0}, 1e-4);
+    // Rows spanning more than a float can hold as saved exponentials (recomputed instead).
+    expect_kernels_match_fallback(f, x, y, {Semantics::kLse, 40.0}, 1e-4);
+  }
+}
+
+TEST(RobustnessKernels, MatchTensorOpFallbackOnEdgeCases) {
+  const Expr x = signal("x"), y = signal("y");
+  const std::vector<Formula> formulas = {
+      always(x >= 0, {0, 100}),                  // window longer than T
+      eventually(x >= 0, {3, 5}),                // a > 0
+      eventually(x >= 0, {3, std::nullopt}),     // a > 0, unbounded
+      always(x >= 0, {9, 12}),                   // a past the end for short traces
+      always(x >= 0, {0, 0}),                    // one-sample window
+      eventually(x >= 0.3, {2, 2}),              // a shift
+      until(x >= -0.5, y >= 0.2, {0, 4}),        // bounded until
+      until(x >= -0.5, y >= 0.2, {2, 6}),        // a > 0
+      until(x >= -0.5, y >= 0.2),                // unbounded
+      until(x >= -0.5, y >= 0.2, {3, std::nullopt}),
+      until(x >= -0.5, y >= 0.2, {0, 40}),       // longer than T
+      until(x >= -0.5, y >= 0.2, {7, 7}),
+      until(True(), y >= 0, {0, 3}),             // the sentinel inside LSE windows
+      until(x >= 0, False(), {1, 3}),
+      always(False() || (x >= 0), {0, 3}),
+      eventually(always(x >= 0, {2, 3}), {0, 2}) && until(y >= 0, x >= 0.1, {1, 2}),
+  };
+  torch::manual_seed(5);
+  for (const int64_t T : {1, 2, 5, 9, 23}) {
+    for (const Formula& f : formulas) {
+      for (const auto dtype : {torch::kDouble, torch::kFloat}) {
+        const at::Tensor xs = torch::randn({2, T}, dtype);
+        const at::Tensor ys = torch::randn({2, T}, dtype);
+        const double tol = dtype == torch::kDouble ? 1e-9 : 1e-4;
+        expect_kernels_match_fallback(f, xs, ys, {Semantics::kHard, 1.0}, tol);
+        expect_kernels_match_fallback(f, xs, ys, {Semantics::kLse, 4.0}, tol);
+      }
+    }
+  }
+}
+
+// Temperature 1000 on values of size 100 spans far more than the linear-domain paths
+// accept, so these run the log-domain kernels; the random mix of scales puts rows on both
+// sides of the switch.
+TEST(RobustnessKernels, MatchTensorOpFallbackAtHighTemperature) {
+  RandomFormulas gen(/*bound=*/10);
+  torch::manual_seed(6);
+  for (int trial = 0; trial < 30; ++trial) {
+    const int64_t T = 3 + trial % 20;
+    const Formula f = gen.make(2);
+    const at::Tensor scale = at::pow(10.0, torch::randint(-2, 3, {4, 1}, torch::kDouble));
+    const at::Tensor x = torch::randn({4, T}, torch::kDouble) * scale;
+    const at::Tensor y = torch::randn({4, T}, torch::kDouble) * scale;
+    expect_kernels_match_fallback(f, x, y, {Semantics::kLse, 1000.0}, 1e-8);
+    expect_kernels_match_fallback(f, x, y, {Semantics::kLse, 30.0}, 1e-8);
+  }
+}
+
+// Longer traces: an unbounded until (the kernels keep O(T) memory per row; the LSE one
+// takes O(T^2) time, the hard one O(T)), and until outputs in several tiles, the tiles
+// near the end holding the +big sentinel of always[3,4] (so the LSE kernel mixes its
+// linear-domain and log-domain paths within a row).
+TEST(RobustnessKernels, LongTracesMatchFallback) {
+  torch::manual_seed(7);
+  const Expr x = signal("x"), y = signal("y");
+  const at::Tensor xs = torch::randn({2, 700}, torch::kDouble);
+  const at::Tensor ys = torch::randn({2, 700}, torch::kDouble) - 2.0;
+  for (const Formula& f : {until(x >= -1.5, y >= 0.5), until(x >= -1.5, y >= 0.5, {4, 800}),
+                           until(always(x >= -1.5, {3, 4}), y >= 0.5, {0, 10}),
+                           eventually(always(x >= 0, {0, 3}) || (y >= 0), {5, std::nullopt})}) {
+    expect_kernels_match_fallback(f, xs, ys, {Semantics::kHard, 1.0}, 1e-12);
+    expect_kernels_match_fallback(f, xs, ys, {Semantics::kLse, 5.0}, 1e-9);
+  }
+}
+
+TEST(RobustnessKernels, AreUsedOnCpuAndTheFallbackCanBeForced) {
+  const at::Tensor x = torch::randn({2, 30}, torch::kDouble).requires_grad_(true);
+  const Formula f = always(signal("x") >= 0, {0, 5});
+  auto root_node = [&] {
+    return robustness(f, {{"x", x}}, {Semantics::kHard, 1.0}).trace.grad_fn()->name();
+  };
+  EXPECT_NE(root_node().find("WindowFunction"), std::string::npos) << root_node();
+  kernels::ScopedTensorOpFallback fallback;
+  EXPECT_EQ(root_node().find("WindowFunction"), std::string::npos) << root_node();
+}
+
+TEST(RobustnessKernels, DoubleBackwardIsAnError) {
+  const at::Tensor x = torch::randn({2, 30}, torch::kDouble).requires_grad_(true);
+  const Robustness r = robustness(eventually(signal("x") >= 0, {0, 5}), {{"x", x}},
+                                  {Semantics::kLse, 10.0});
+  EXPECT_THROW(torch::autograd::grad({r.rho.sum()}, {x}, {}, /*retain_graph=*/true,
+                                     /*create_graph=*/true),
+               c10::Error);
+}
+
+TEST(RobustnessKernels, ResultNeverAliasesAnInputSignal) {
+  at::Tensor x = torch::randn({2, 6}, torch::kDouble);
+  const Robustness r = robustness(signal("x") > 0, {{"x", x}});
+  EXPECT_TRUE(at::equal(r.trace, x));
+  EXPECT_FALSE(r.trace.is_alias_of(x));
 }
 
 }  // namespace

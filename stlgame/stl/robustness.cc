@@ -1,17 +1,18 @@
 // Robustness evaluation: a recursive walk over the formula tree that turns every node
 // into a [B, T] robustness trace with a handful of batched tensor ops.
 //
-// On CPU the temporal operators (window() and until()) run the hand-written kernels of
-// temporal_kernels.h, one autograd node each with an analytic backward; the tensor-op
-// code below stays as the device-agnostic fallback (CUDA and anything else), and the
-// tests check that both paths agree.
+// On CPU the temporal operators (window() and until()) and the LSE clamp and sentinel
+// mapping run the hand-written kernels of temporal_kernels.h, one autograd node each with
+// an analytic backward (not itself differentiable: no double backward on CPU); the
+// tensor-op code below stays as the device-agnostic fallback (CUDA and anything else),
+// and the tests check that both paths agree.
 //
-// In the tensor-op path, temporal windows use the van Herk/Gil-Werman block scan: the trace is cut into blocks
-// of the window length w, each block gets a prefix and a suffix scan, and every window
-// is the combination of one suffix and one prefix. That is O(B*T) whatever w, and it
-// works for max, min and log-sum-exp because each is associative. Until walks its
-// b - a + 1 offsets in chunks, keeping a running min, so it costs O(B*T*(b-a)) time and
-// O(B*T*chunk) memory.
+// In the tensor-op path, temporal windows use the van Herk/Gil-Werman block scan: the
+// trace is cut into blocks of the window length w, each block gets a prefix and a suffix
+// scan, and every window is the combination of one suffix and one prefix. That is
+// O(B*T) whatever w, and it works for max, min and log-sum-exp because each is
+// associative. Until walks its b - a + 1 offsets in chunks, keeping a running min, so it
+// costs O(B*T*(b-a)) time and O(B*T*chunk) memory.
 //
 // Infinities: hard max/min route gradients by index and never do arithmetic on their
 // inputs, so +-inf is safe there. Log-sum-exp is not (inf - inf is NaN in its
@@ -119,11 +120,13 @@ class Evaluator {
         return full(-big_);
       case FormulaKind::kPredicate: {
         const bool ge = n.cmp == Comparison::kGe || n.cmp == Comparison::kGt;
-        Tensor margin =
-            ge ? expr(*n.lhs_expr) - expr(*n.rhs_expr) : expr(*n.rhs_expr) - expr(*n.lhs_expr);
+        Tensor margin = ge ? difference(*n.lhs_expr, *n.rhs_expr)
+                           : difference(*n.rhs_expr, *n.lhs_expr);
         margin = margin.expand({batch_, length_});
         // Keep LSE inputs finite (log(0) in an expression would otherwise reach it).
-        return hard_ ? margin : at::clamp(margin, -big_, big_);
+        if (hard_) return margin;
+        if (kernels::available(margin)) return kernels::clamp_to_sentinel(margin, big_);
+        return at::clamp(margin, -big_, big_);
       }
       case FormulaKind::kNot:
         return -formula(*n.left);
@@ -191,6 +194,15 @@ class Evaluator {
         return at::pow(expr(*n.lhs), n.value);
     }
     STLGAME_CHECK(false, "unhandled expression kind");
+  }
+
+  // lhs - rhs; `x - (+0)` is x exactly (also for -0, inf and NaN), and `x > 0` is the most
+  // common predicate, so that case skips a full-size subtraction.
+  Tensor difference(const ExprNode& lhs, const ExprNode& rhs) {
+    if (rhs.kind == ExprKind::kConst && rhs.value == 0.0 && !std::signbit(rhs.value)) {
+      return expr(lhs);
+    }
+    return expr(lhs) - expr(rhs);
   }
 
   Tensor max2(const Tensor& a, const Tensor& b) const {
@@ -309,6 +321,14 @@ Robustness robustness(const Formula& formula, const SignalMap& signals,
   }
   Evaluator evaluator(signals, options, first.size(0), first.size(1), first.options());
   Tensor trace = evaluator.finish(evaluator.formula(formula.node()));
+  // A bare `x > 0` under hard semantics evaluates to (a view of) x itself: never hand the
+  // caller an alias of its own input.
+  for (const auto& kv : signals) {
+    if (trace.is_alias_of(kv.second)) {
+      trace = trace.clone();
+      break;
+    }
+  }
   return Robustness{trace, trace.select(1, 0)};
 }
 

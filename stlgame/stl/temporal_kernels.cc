@@ -1,9 +1,12 @@
-// CPU kernels for windowed max/min and until, each wrapped in a torch autograd Function
-// with a hand-written backward (see temporal_kernels.h for the contract).
+// CPU kernels for windowed max/min and until (plus the LSE clamp and sentinel mapping),
+// each wrapped in a torch autograd Function with a hand-written backward (see
+// temporal_kernels.h for the contract). Measured numbers: docs/benchmarks.md.
 //
-// Layout: every op works row by row on contiguous [B, T] data, rows in parallel. All LSE
-// arithmetic is in double, also for float tensors, because the fast paths below trade
-// exp/log calls for a wider exponent range.
+// Layout: every op works row by row on contiguous [B, T] data, rows split over threads
+// with at::parallel_for. (With Debian's libtorch that is serial unless this file is
+// compiled with -fopenmp: at::parallel_for is an inline template that only forks when
+// _OPENMP is defined.) All LSE arithmetic is in double, also for float tensors, because
+// the fast paths below trade exp/log calls for a wider exponent range.
 //
 // Windows (van Herk/Gil-Werman): cut the row into blocks of the window length w; every
 // window is one block suffix plus one prefix of the next block, so prefix and suffix scans
@@ -24,7 +27,9 @@
 // overflow, no underflow of a term that matters). Rows (windows) or tiles of outputs
 // (until) whose inputs span more than that, e.g. at temperature 1000 or next to the
 // `big` sentinel, take a log-domain path instead: a running (max, scaled sum) pair per
-// scan, which is exact for any finite inputs but costs an exp per step.
+// scan, which is exact for any finite inputs but costs a libm exp per step. On the fast
+// paths exp and log are the branch-free fast_exp/fast_log below, in loops that vectorise
+// (with an AVX2 clone picked at load time).
 #include "stlgame/stl/temporal_kernels.h"
 
 #include <ATen/ATen.h>
@@ -34,7 +39,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 namespace stlgame::stl::kernels {
@@ -117,6 +124,93 @@ struct LogSum {
   hi = std::max(hi0, hi1);
 }
 
+// Hot loops get an AVX2/FMA clone besides the baseline x86-64 one the build targets,
+// picked when the library loads (GCC function multi-versioning).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define STLGAME_MULTIVERSION __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define STLGAME_MULTIVERSION
+#endif
+
+inline double from_bits(uint64_t b) {
+  double d;
+  std::memcpy(&d, &b, sizeof d);
+  return d;
+}
+inline uint64_t to_bits(double d) {
+  uint64_t b;
+  std::memcpy(&b, &d, sizeof b);
+  return b;
+}
+
+// exp(x) for x in [-700, 700], within 1 ulp of std::exp. The linear-domain paths only
+// exponentiate numbers in [-kLinearRange - 1, 0], and std::exp (a libm call per element)
+// was a fifth of their time: this version has no branches, calls or int64->double
+// conversions, so loops over it vectorise. x = n ln2 + r, |r| <= ln2 / 2 (Cody-Waite),
+// exp(r) by its Taylor series to degree 13 (truncation < 2e-17), times 2^n built in the
+// exponent bits.
+inline double fast_exp(double x) {
+  const double kLog2e = 1.4426950408889634074;
+  const double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
+  const double kShifter = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to integer
+  const double t = x * kLog2e + kShifter;
+  const double n = t - kShifter;
+  const double r = (x - n * kLn2Hi) - n * kLn2Lo;
+  double p = 1.0 / 6227020800.0;
+  p = p * r + 1.0 / 479001600.0;
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  const uint64_t n_bits = to_bits(t) - to_bits(kShifter);  // n, two's complement
+  return p * from_bits((n_bits + 1023) << 52);
+}
+
+// log(x) for positive normal x, within 1 ulp of std::log; vectorisable like fast_exp.
+// fdlibm's method: x = 2^k m with m in [sqrt(2)/2, sqrt(2)), f = m - 1, s = f / (2 + f),
+// log(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)) with fdlibm's minimax coefficients.
+inline double fast_log(double x) {
+  const double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
+  const double kLg1 = 6.666666666666735130e-01, kLg2 = 3.999999999940941908e-01,
+               kLg3 = 2.857142874366239149e-01, kLg4 = 2.222219843214978396e-01,
+               kLg5 = 1.818357216161805012e-01, kLg6 = 1.531383769920937332e-01,
+               kLg7 = 1.479819860511658591e-01;
+  const uint64_t bits = to_bits(x);
+  uint64_t m_bits = (bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL;  // m in [1, 2)
+  const uint64_t halve = m_bits > 0x3ff6a09e667f3bcdULL;                      // m > sqrt(2)
+  m_bits -= halve << 52;
+  // k as a double without an int64 conversion: the biased exponent in a 2^52 mantissa.
+  const uint64_t biased = (bits >> 52) + halve;
+  const double k = from_bits(biased | 0x4330000000000000ULL) - (4503599627370496.0 + 1023.0);
+  const double f = from_bits(m_bits) - 1.0;
+  const double s = f / (2.0 + f);
+  const double z = s * s, w = z * z;
+  const double t1 = w * (kLg2 + w * (kLg4 + w * kLg6));
+  const double t2 = z * (kLg1 + w * (kLg3 + w * (kLg5 + w * kLg7)));
+  const double hfsq = 0.5 * f * f;
+  return k * kLn2Hi - ((hfsq - (s * (hfsq + t1 + t2) + k * kLn2Lo)) - f);
+}
+
+// out[i] = exp(in[i] - shift), every in[i] - shift in [-700, 700].
+STLGAME_MULTIVERSION
+void exp_shifted(const double* __restrict in, double shift, double* __restrict out, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) out[i] = fast_exp(in[i] - shift);
+}
+
+// out[i] = log(in[i]) + shift, every in[i] positive and normal.
+STLGAME_MULTIVERSION
+void log_shifted(const double* __restrict in, double shift, double* __restrict out, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) out[i] = fast_log(in[i]) + shift;
+}
+
 // Sample indices for the hard paths' gradient routing; int32 halves their memory traffic.
 // Until encodes three inputs in one index, hence the limit on T (checked on entry).
 using Index = int32_t;
@@ -124,7 +218,7 @@ constexpr int64_t kMaxLength = (int64_t{1} << 29);
 
 // Per-thread scratch, grown once and reused for every row of a task.
 struct Scratch {
-  std::vector<double> v[8];
+  std::vector<double> v[11];
   std::vector<Index> i[2];
   double* d(int slot, int64_t n) {
     if (static_cast<int64_t>(v[slot].size()) < n) v[slot].resize(n);
@@ -166,17 +260,15 @@ void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, sc
     pi[s0] = ip;
     sv[s1 - 1] = bs;
     si[s1 - 1] = is;
+    // Selects, not branches: on noisy data a branch here mispredicts often.
     for (int64_t i = 1; i < s1 - s0; ++i) {
       const int64_t p = s0 + i, q = s1 - 1 - i;
       const double yp = y[p], yq = y[q];
-      if (better<kMax>(yp, bp)) {
-        bp = yp;
-        ip = static_cast<Index>(p);
-      }
-      if (better<kMax>(yq, bs)) {
-        bs = yq;
-        is = static_cast<Index>(q);
-      }
+      const bool np = better<kMax>(yp, bp), nq = better<kMax>(yq, bs);
+      bp = np ? yp : bp;
+      ip = np ? static_cast<Index>(p) : ip;
+      bs = nq ? yq : bs;
+      is = nq ? static_cast<Index>(q) : is;
       pv[p] = bp;
       pi[p] = ip;
       sv[q] = bs;
@@ -188,13 +280,10 @@ void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, sc
     const int64_t s1 = std::min(s0 + w, valid);
     for (int64_t t = s0; t < s1; ++t) {
       const int64_t e = std::min(t + w - 1, valid - 1);
-      if (e >= s1 && better<kMax>(pv[e], sv[t])) {
-        out[t] = static_cast<scalar_t>(pv[e]);
-        idx[t] = static_cast<Index>(a + pi[e]);
-      } else {
-        out[t] = static_cast<scalar_t>(sv[t]);
-        idx[t] = static_cast<Index>(a + si[t]);
-      }
+      const double vs = sv[t], vp = pv[e];
+      const bool use_prefix = (e >= s1) & better<kMax>(vp, vs);
+      out[t] = static_cast<scalar_t>(use_prefix ? vp : vs);
+      idx[t] = static_cast<Index>(a + (use_prefix ? pi[e] : si[t]));
     }
   }
   for (int64_t t = valid; t < length; ++t) {
@@ -205,62 +294,80 @@ void hard_window_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, sc
 
 // =====================================================================================
 // LSE windows. y = sk * x[a ..] with sk = +k (max) or -k (min), so both are a
-// log-sum-exp of y: L(t) = log sum_{s in window t} e^y(s), out = L / sk. The backward
-// recomputes the forward scan from x rather than saving it: an exp per sample is cheaper
-// than writing and re-reading [B, T] doubles, which at T = 2048 no longer fit in cache.
+// log-sum-exp of y: L(t) = log sum_{s in window t} e^y(s), out = L / sk.
 
 struct LseRow {
   const double* y = nullptr;  // [valid]
+  double range = 0.0;         // max - min of y
+  const double* e = nullptr;  // linear path: exp(y(s) - hi), in [e^-300, 1]
   const double* v = nullptr;  // linear path: the window sums of e; log path: L(t)
   double hi = 0.0;
   bool linear = false;
 };
 
+// pre[i] = e[0] + .. + e[i] and suf[i] = e[i] + .. + e[n - 1] over one block. A running
+// sum is a chain of dependent adds (4 cycles each): here it advances four elements per
+// add, the partial sums in between computed off the chain.
+void block_prefix(const double* __restrict e, int64_t n, double* __restrict pre) {
+  double acc = 0.0;
+  int64_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const double a0 = e[i], a1 = a0 + e[i + 1], a2 = a1 + e[i + 2], a3 = a2 + e[i + 3];
+    pre[i] = acc + a0;
+    pre[i + 1] = acc + a1;
+    pre[i + 2] = acc + a2;
+    acc += a3;
+    pre[i + 3] = acc;
+  }
+  for (; i < n; ++i) pre[i] = acc += e[i];
+}
+void block_suffix(const double* __restrict e, int64_t n, double* __restrict suf) {
+  double acc = 0.0;
+  int64_t i = n - 1;
+  for (; i >= 3; i -= 4) {
+    const double a0 = e[i], a1 = a0 + e[i - 1], a2 = a1 + e[i - 2], a3 = a2 + e[i - 3];
+    suf[i] = acc + a0;
+    suf[i - 1] = acc + a1;
+    suf[i - 2] = acc + a2;
+    acc += a3;
+    suf[i - 3] = acc;
+  }
+  for (; i >= 0; --i) suf[i] = acc += e[i];
+}
+
 // Within each block [s0, s0 + w) of e[0 .. n): pre[s] = e[s0] + .. + e[s] and
-// suf[s] = e[s] + .. + e[min(s0 + w, n) - 1]. A running sum is a chain of dependent adds
-// (4 cycles each), so the full blocks are scanned side by side, offset by offset: their
-// chains are independent and overlap.
+// suf[s] = e[s] + .. + e[min(s0 + w, n) - 1]. (Scanning many blocks side by side hides
+// the add latency too, but its strided accesses thrash L1 once T is in the thousands.)
 void block_scans(const double* e, int64_t n, int64_t w, double* pre, double* suf) {
-  const int64_t full = n / w;
-  for (int64_t o = 0; o < full * w; o += w) {
-    pre[o] = e[o];
-    suf[o + w - 1] = e[o + w - 1];
-  }
-  for (int64_t i = 1; i < w; ++i) {
-    for (int64_t o = 0; o < full * w; o += w) {
-      pre[o + i] = pre[o + i - 1] + e[o + i];
-      suf[o + w - 1 - i] = suf[o + w - i] + e[o + w - 1 - i];
-    }
-  }
-  const int64_t s0 = full * w;  // the last, partial block
-  if (s0 < n) {
-    pre[s0] = e[s0];
-    for (int64_t s = s0 + 1; s < n; ++s) pre[s] = pre[s - 1] + e[s];
-    suf[n - 1] = e[n - 1];
-    for (int64_t s = n - 2; s >= s0; --s) suf[s] = suf[s + 1] + e[s];
+  for (int64_t s0 = 0; s0 < n; s0 += w) {
+    const int64_t len = std::min(w, n - s0);
+    block_prefix(e + s0, len, pre + s0);
+    block_suffix(e + s0, len, suf + s0);
   }
 }
 
-// v[t] = sum of e over the window [t, min(t + w - 1, valid - 1)]: the suffix of t's block
+// v[t] = sum of e over the window [t, min(t + w - 1, n - 1)]: the suffix of t's block
 // plus, unless t starts a block or the cut window ends in it, a prefix of the next one.
-void block_window_sums(const double* e, int64_t valid, int64_t w, double* v, Scratch& scratch) {
-  double* pre = scratch.d(3, valid);
-  double* suf = scratch.d(4, valid);
-  block_scans(e, valid, w, pre, suf);
-  for (int64_t s0 = 0; s0 < valid; s0 += w) {
-    const int64_t s1 = std::min(s0 + w, valid);
-    for (int64_t t = s0; t < s1; ++t) {
-      const int64_t end = std::min(t + w - 1, valid - 1);
-      v[t] = end >= s1 ? suf[t] + pre[end] : suf[t];
-    }
+// The loops are split by case so that each is branch-free and contiguous.
+void block_window_sums(const double* e, int64_t n, int64_t w, double* __restrict v,
+                       Scratch& scratch) {
+  double* __restrict pre = scratch.d(3, n);
+  double* __restrict suf = scratch.d(4, n);
+  block_scans(e, n, w, pre, suf);
+  for (int64_t s0 = 0; s0 < n; s0 += w) {
+    const int64_t s1 = std::min(s0 + w, n);
+    v[s0] = suf[s0];
+    const int64_t uncut = std::max(s0 + 1, std::min(s1, n - w + 1));  // t + w - 1 <= n - 1
+    for (int64_t t = s0 + 1; t < uncut; ++t) v[t] = suf[t] + pre[t + w - 1];
+    const double tail = n - 1 >= s1 ? pre[n - 1] : 0.0;  // the cut windows end at n - 1
+    for (int64_t t = uncut; t < s1; ++t) v[t] = suf[t] + tail;
   }
 }
 
-// The forward scan of one row into scratch slots 0 and 2 (3-6 are temporaries); on the
-// linear path also e[s] = exp(y(s) - hi), all in [e^-300, 1].
+// The forward scan of one row into scratch slots 0-2 (3-6 are temporaries).
 template <typename scalar_t>
 LseRow lse_window_scan(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
-                       bool log_domain_only, double* e, Scratch& scratch) {
+                       bool log_domain_only, Scratch& scratch) {
   const int64_t valid = length - a;
   double* y = scratch.d(0, valid);
   double* v = scratch.d(2, valid);
@@ -271,9 +378,12 @@ LseRow lse_window_scan(const scalar_t* x, int64_t length, int64_t a, int64_t w, 
   double lo = 0.0;
   min_max(y, valid, lo, row.hi);
   const double hi = row.hi;
-  row.linear = !log_domain_only && hi - lo <= kLinearRange;
+  row.range = hi - lo;
+  row.linear = !log_domain_only && row.range <= kLinearRange;
   if (row.linear) {
-    for (int64_t s = 0; s < valid; ++s) e[s] = std::exp(y[s] - hi);
+    double* e = scratch.d(1, valid);
+    row.e = e;
+    exp_shifted(y, hi, e, valid);
     block_window_sums(e, valid, w, v, scratch);
   } else {
     // Log domain: (max, scaled sum) pairs, rescaled whenever the max grows.
@@ -313,60 +423,91 @@ LseRow lse_window_scan(const scalar_t* x, int64_t length, int64_t a, int64_t w, 
   return row;
 }
 
-// Returns whether the row took the linear path, leaving e for the backward.
+// How the forward leaves an LSE window row for the backward. The exponentials e of a
+// linear row are saved in the input's dtype: reading them back is cheaper than
+// recomputing them, and float halves that traffic, but a float holds e >= e^-300 only for
+// rows spanning at most kFloatSavedRange (e^-80 is still a normal float); wider float
+// rows are recomputed instead.
+enum class RowState : int8_t { kLogDomain = 0, kSaved = 1, kRecompute = 2 };
+constexpr double kFloatSavedRange = 80.0;
+
 template <typename scalar_t>
-bool lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
-                            double empty, bool log_domain_only, scalar_t* out, double* e,
-                            Scratch& scratch) {
+RowState lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w,
+                                double sk, double empty, bool log_domain_only, scalar_t* out,
+                                scalar_t* e_saved, Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
-  const LseRow row = lse_window_scan(x, length, a, w, sk, log_domain_only, e, scratch);
+  const LseRow row = lse_window_scan(x, length, a, w, sk, log_domain_only, scratch);
   const double inv_sk = 1.0 / sk;
-  if (row.linear) {
-    for (int64_t t = 0; t < valid; ++t) {
-      out[t] = static_cast<scalar_t>((row.hi + std::log(row.v[t])) * inv_sk);
-    }
-  } else {
-    for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(row.v[t] * inv_sk);
-  }
   for (int64_t t = valid; t < length; ++t) out[t] = static_cast<scalar_t>(empty);
-  return row.linear;
+  if (!row.linear) {
+    for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(row.v[t] * inv_sk);
+    return RowState::kLogDomain;
+  }
+  double* L = scratch.d(5, valid);  // sums are in [e^-300, w]: positive and normal
+  log_shifted(row.v, row.hi, L, valid);
+  for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(L[t] * inv_sk);
+  if (std::is_same_v<scalar_t, float> && row.range > kFloatSavedRange) {
+    return RowState::kRecompute;
+  }
+  for (int64_t s = 0; s < valid; ++s) e_saved[s] = static_cast<scalar_t>(row.e[s]);
+  return RowState::kSaved;
 }
 
 // gx[a + s] = sum over t in [max(0, s - w + 1), s] of g(t) exp(y(s) - L(t)): the windows
 // holding s start in [s - w + 1, s], a suffix of the previous block and a prefix of this
 // one, or only this block's prefix when s - w + 1 <= s0. Every exponent is <= 0 (L(t) is
 // a log-sum-exp over a set holding y(s)), so no term overflows.
-// `e` is what the forward left for a linear row (the sums are cheap to redo; the exps not).
+// A saved row brings back its exponentials, from which the sums are cheap to redo
+// (measured: faster than recomputing the exponentials, and than also saving the sums);
+// other rows redo their scan.
 template <typename scalar_t>
-void lse_window_backward_row(const scalar_t* x, const double* e, bool linear, const scalar_t* g,
-                             int64_t length, int64_t a, int64_t w, double sk, scalar_t* gx,
-                             Scratch& scratch) {
+void lse_window_backward_row(const scalar_t* x, const scalar_t* e_saved, RowState state,
+                             const scalar_t* g, int64_t length, int64_t a, int64_t w, double sk,
+                             scalar_t* gx, Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
   for (int64_t u = 0; u < a; ++u) gx[u] = scalar_t(0);
-  if (linear) {
+  if (state != RowState::kLogDomain) {
     // exp(y(s) - L(t)) = e[s] / sum(t): e[s] >= e^-300 and sum(t) >= e^-300.
-    double* sums = scratch.d(2, valid);
-    block_window_sums(e, valid, w, sums, scratch);
+    const double* e = nullptr;
+    const double* sums = nullptr;
+    if (state == RowState::kSaved) {
+      double* ed = scratch.d(1, valid);
+      for (int64_t s = 0; s < valid; ++s) ed[s] = static_cast<double>(e_saved[s]);
+      double* v = scratch.d(2, valid);
+      block_window_sums(ed, valid, w, v, scratch);
+      e = ed;
+      sums = v;
+    } else {
+      const LseRow row = lse_window_scan(x, length, a, w, sk, false, scratch);
+      e = row.e;
+      sums = row.v;
+    }
     double* c = scratch.d(3, valid);
     double* pre = scratch.d(4, valid);
     double* suf = scratch.d(5, valid);
     for (int64_t t = 0; t < valid; ++t) c[t] = static_cast<double>(g[t]) / sums[t];
     block_scans(c, valid, w, pre, suf);
-    for (int64_t s0 = 0; s0 < valid; s0 += w) {
+    // Block 0: the windows holding s start in [0, s], a prefix. Later blocks: a suffix of
+    // the previous block plus a prefix of this one, except at a full block's last sample,
+    // whose windows start exactly in this block.
+    scalar_t* gxa = gx + a;
+    for (int64_t s = 0; s < std::min(w, valid); ++s) {
+      gxa[s] = static_cast<scalar_t>(e[s] * pre[s]);
+    }
+    for (int64_t s0 = w; s0 < valid; s0 += w) {
       const int64_t s1 = std::min(s0 + w, valid);
-      for (int64_t s = s0; s < s1; ++s) {
-        const int64_t first = std::max<int64_t>(0, s - w + 1);
-        const double sum = first >= s0 ? pre[s] : suf[first] + pre[s];
-        gx[a + s] = static_cast<scalar_t>(e[s] * sum);
+      const int64_t split = std::min(s1, s0 + w - 1);
+      for (int64_t s = s0; s < split; ++s) {
+        gxa[s] = static_cast<scalar_t>(e[s] * (suf[s - w + 1] + pre[s]));
       }
+      for (int64_t s = split; s < s1; ++s) gxa[s] = static_cast<scalar_t>(e[s] * pre[s]);
     }
   } else {
     // Signed sums of g(t) exp(ref - L(t)), ref the running min of L, rescaled when it falls:
     // each term stays <= |g|, and exp(y(s) - ref) <= 1.
-    const LseRow row = lse_window_scan(x, length, a, w, sk, /*log_domain_only=*/true, nullptr,
-                                       scratch);
+    const LseRow row = lse_window_scan(x, length, a, w, sk, /*log_domain_only=*/true, scratch);
     const double* L = row.v;
     double* pr = scratch.d(3, valid);
     double* pv = scratch.d(4, valid);
@@ -447,26 +588,26 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
       });
       ctx->save_for_backward({idx});
     } else {
-      // exp(y - row max) per sample, saved: the one costly part of the scan to redo.
-      Tensor e = at::empty({batch, length}, x.options().dtype(at::kDouble));
-      Tensor linear = at::empty({batch}, x.options().dtype(at::kBool));
+      // e^(y - row max) per sample and each row's RowState, for the backward.
+      Tensor e = at::empty({batch, length}, x.options());
+      Tensor state = at::empty({batch}, x.options().dtype(at::kChar));
       const double sk = take_max ? sem.temperature : -sem.temperature;
       const double empty = take_max ? -sem.big : sem.big;
       AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_lse_window", [&] {
         const scalar_t* px = x.data_ptr<scalar_t>();
         scalar_t* po = out.data_ptr<scalar_t>();
-        double* pe = e.data_ptr<double>();
-        bool* pl = linear.data_ptr<bool>();
+        scalar_t* pe = e.data_ptr<scalar_t>();
+        int8_t* ps = state.data_ptr<int8_t>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
           for (int64_t row = begin; row < end; ++row) {
             const int64_t o = row * length;
-            pl[row] = lse_window_forward_row(px + o, length, a, w, sk, empty, log_domain_only,
-                                             po + o, pe + o, scratch);
+            ps[row] = static_cast<int8_t>(lse_window_forward_row(
+                px + o, length, a, w, sk, empty, log_domain_only, po + o, pe + o, scratch));
           }
         });
       });
-      ctx->save_for_backward({x, e, linear});
+      ctx->save_for_backward({x, e, state});
     }
     return out;
   }
@@ -487,27 +628,41 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
         const Index* pi = idx.data_ptr<Index>();
         scalar_t* px = gx.data_ptr<scalar_t>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
-          for (int64_t o = begin * length; o < end * length; ++o) {
-            if (pi[o] >= 0) px[(o / length) * length + pi[o]] += pg[o];
+          for (int64_t r = begin; r < end; ++r) {
+            const int64_t o = r * length;
+            // Neighbouring windows mostly share their arg-max: sum each run in a register
+            // rather than chaining read-modify-writes through one memory slot.
+            Index current = -1;
+            double acc = 0.0;
+            for (int64_t t = 0; t < length; ++t) {
+              const Index i = pi[o + t];
+              if (i != current) {
+                if (current >= 0) px[o + current] += static_cast<scalar_t>(acc);
+                current = i;
+                acc = 0.0;
+              }
+              acc += static_cast<double>(pg[o + t]);
+            }
+            if (current >= 0) px[o + current] += static_cast<scalar_t>(acc);
           }
         });
       });
     } else {
-      const Tensor &x = saved[0], &e = saved[1], &linear = saved[2];
+      const Tensor &x = saved[0], &e = saved[1], &state = saved[2];
       const double sk = ctx->saved_data["sk"].toDouble();
       gx = at::empty_like(g);
       AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_lse_window_backward", [&] {
         const scalar_t* pxv = x.data_ptr<scalar_t>();
-        const double* pe = e.data_ptr<double>();
-        const bool* pl = linear.data_ptr<bool>();
+        const scalar_t* pe = e.data_ptr<scalar_t>();
+        const int8_t* ps = state.data_ptr<int8_t>();
         const scalar_t* pg = g.data_ptr<scalar_t>();
         scalar_t* px = gx.data_ptr<scalar_t>();
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
           for (int64_t row = begin; row < end; ++row) {
             const int64_t o = row * length;
-            lse_window_backward_row(pxv + o, pe + o, pl[row], pg + o, length, a, w, sk, px + o,
-                                    scratch);
+            lse_window_backward_row(pxv + o, pe + o, static_cast<RowState>(ps[row]), pg + o,
+                                    length, a, w, sk, px + o, scratch);
           }
         });
       });
@@ -616,68 +771,91 @@ void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* he
 //   d rho(t) / d psi(t+d) = w_d e^q(t+d) / A(t,d)
 //   d rho(t) / d phi(t+d) = e^p(t+d) H(t,d)    (d > a)
 //   d rho(t) / d head(t)  = e^p0(t) H(t,a).
-// Outputs go in tiles that share one reference exponent (the tile's max) on the fast
-// path; offsets run in the outer loop so that the inner loop over a tile's outputs is
-// contiguous and vectorises.
+// On the fast path every output's terms share one reference exponent `hi`: the row's max
+// when the whole row spans at most kLinearRange, else the max of a tile of outputs, and
+// tiles that still span more take the log-domain path. Offsets run in the outer loop so
+// that the inner loop over a tile's outputs is contiguous and vectorises.
 
 struct UntilRow {
   const double* p;   // [T]
   const double* q;   // [T]
   const double* p0;  // [T - a]
   int64_t length, a, last;
+  // Row-wide fast path: e^(p - hi), e^(q - hi) by sample and e^(p0 - hi) by output.
+  bool linear = false;
+  double hi = 0.0;
+  const double* ep = nullptr;
+  const double* eq = nullptr;
+  const double* e0 = nullptr;
 };
 
-// The tile of outputs [t0, t0 + n), with d_end = min(last, T - 1 - t0): its fast path
-// applies when all exponents it reads are within kLinearRange of their max `hi`.
-bool tile_is_linear(const UntilRow& row, int64_t t0, int64_t n, int64_t d_end, double& hi) {
+// lo and hi of the exponents the outputs [t0, t0 + n) read, d_end = min(last, T - 1 - t0):
+// p0 at the outputs, q from t0 + a and p from t0 + a + 1 (p at t0 + a enters via p0).
+void until_range(const UntilRow& row, int64_t t0, int64_t n, int64_t d_end, double& lo,
+                 double& hi) {
   const int64_t base = t0 + row.a;
   const int64_t uend = std::min(t0 + n - 1 + d_end, row.length - 1);
-  double h = -kInf, l = kInf;
-  for (int64_t t = t0; t < t0 + n; ++t) {
-    h = std::max(h, row.p0[t]);
-    l = std::min(l, row.p0[t]);
+  double l0 = 0.0, h0 = 0.0, l1 = 0.0, h1 = 0.0;
+  min_max(row.p0 + t0, n, lo, hi);
+  min_max(row.q + base, uend - base + 1, l0, h0);
+  lo = std::min(lo, l0);
+  hi = std::max(hi, h0);
+  if (uend > base) {
+    min_max(row.p + base + 1, uend - base, l1, h1);
+    lo = std::min(lo, l1);
+    hi = std::max(hi, h1);
   }
-  for (int64_t u = base; u <= uend; ++u) {
-    h = std::max(h, row.q[u]);
-    l = std::min(l, row.q[u]);
-  }
-  for (int64_t u = base + 1; u <= uend; ++u) {
-    h = std::max(h, row.p[u]);
-    l = std::min(l, row.p[u]);
-  }
-  hi = h;
-  return h - l <= kLinearRange;
 }
 
-// Fills ep, eq (indexed u - base) and e0 (indexed t - t0) relative to hi, then runs the
-// forward recursion; with `a_buf` it also stores every A(t,d) at [(d - a) * n + t - t0].
-void linear_tile_forward(const UntilRow& row, int64_t t0, int64_t n, int64_t nd, double hi,
-                         double* __restrict ep, double* __restrict eq, double* __restrict e0,
+// The scaled terms of tile [t0, t0 + n) (ep, eq indexed by sample - (t0 + a), e0 by
+// output - t0): views into the row's arrays, or computed into the tile buffers. False
+// when the tile needs the log-domain path.
+struct TileTerms {
+  const double* ep;
+  const double* eq;
+  const double* e0;
+  double hi;
+};
+bool until_tile_terms(const UntilRow& row, int64_t t0, int64_t n, int64_t d_end,
+                      bool log_domain_only, double* ep_buf, double* eq_buf, double* e0_buf,
+                      TileTerms& terms) {
+  const int64_t base = t0 + row.a;
+  if (row.linear) {
+    terms = {row.ep + base, row.eq + base, row.e0 + t0, row.hi};
+    return true;
+  }
+  if (log_domain_only) return false;
+  double lo = 0.0, hi = 0.0;
+  until_range(row, t0, n, d_end, lo, hi);
+  if (!(hi - lo <= kLinearRange)) return false;
+  const int64_t uend = std::min(t0 + n - 1 + d_end, row.length - 1);
+  exp_shifted(row.q + base, hi, eq_buf, uend - base + 1);
+  exp_shifted(row.p + base + 1, hi, ep_buf + 1, uend - base);
+  exp_shifted(row.p0 + t0, hi, e0_buf, n);
+  terms = {ep_buf, eq_buf, e0_buf, hi};
+  return true;
+}
+
+// The forward recursion of a fast tile with `nd` offsets; outputs t0 + j with
+// t0 + j + a + off <= T - 1 (j < live(off) = min(n, valid - t0 - off)) still have offset
+// off. With `a_buf`, also stores every A(t,d) at [(d - a) * n + t - t0].
+STLGAME_MULTIVERSION
+void linear_tile_forward(const double* __restrict ep, const double* __restrict eq,
+                         const double* __restrict e0, int64_t n, int64_t nd, int64_t live0,
                          double* __restrict phi_sum, double* __restrict z,
                          double* __restrict a_buf) {
-  const int64_t base = t0 + row.a;
-  const int64_t uend = std::min(t0 + n - 1 + row.a + nd - 1, row.length - 1);
-  // ep[0] (p at t0 + a) is never read: that sample enters through p0 instead.
-  eq[0] = std::exp(row.q[base] - hi);
-  for (int64_t u = base + 1; u <= uend; ++u) {
-    ep[u - base] = std::exp(row.p[u] - hi);
-    eq[u - base] = std::exp(row.q[u] - hi);
-  }
   for (int64_t j = 0; j < n; ++j) {
-    e0[j] = std::exp(row.p0[t0 + j] - hi);
     phi_sum[j] = e0[j];
     const double A = eq[j] + phi_sum[j];
     if (a_buf) a_buf[j] = A;
     z[j] = 1.0 / A;
   }
-  const int64_t valid = row.length - row.a;
   for (int64_t off = 1; off < nd; ++off) {
-    // Outputs t0 + j with t0 + j + a + off <= T - 1 still have this offset.
-    const int64_t live = std::min(n, valid - t0 - off);
+    const int64_t live = std::min(n, live0 - off);
     const double* __restrict epo = ep + off;
     const double* __restrict eqo = eq + off;
-    double* __restrict ao = a_buf ? a_buf + off * n : nullptr;
-    if (ao) {
+    if (a_buf) {
+      double* __restrict ao = a_buf + off * n;
       for (int64_t j = 0; j < live; ++j) {
         phi_sum[j] += epo[j];
         const double A = eqo[j] + phi_sum[j];
@@ -691,6 +869,34 @@ void linear_tile_forward(const UntilRow& row, int64_t t0, int64_t n, int64_t nd,
       }
     }
   }
+}
+
+// The reverse pass of a fast tile, from the A(t,d) and z of linear_tile_forward:
+// accumulates into gq, gp (indexed by sample - (t0 + a)) and gh (by output - t0).
+STLGAME_MULTIVERSION
+void linear_tile_backward(const double* __restrict ep, const double* __restrict eq,
+                          const double* __restrict e0, const double* __restrict a_buf,
+                          const double* __restrict inv_z, const double* __restrict g,
+                          int64_t n, int64_t nd, int64_t live0, double* __restrict h,
+                          double* __restrict gp, double* __restrict gq,
+                          double* __restrict gh) {
+  for (int64_t j = 0; j < n; ++j) h[j] = 0.0;
+  for (int64_t off = nd - 1; off >= 0; --off) {
+    const int64_t live = std::min(n, live0 - off);
+    const double* __restrict ao = a_buf + off * n;
+    const double* __restrict eqo = eq + off;
+    const double* __restrict epo = ep + off;
+    double* __restrict gqo = gq + off;
+    double* __restrict gpo = gp + off;
+    for (int64_t j = 0; j < live; ++j) {
+      const double inv = 1.0 / ao[j];
+      const double wd = inv * inv_z[j];  // the outer soft-max weight, <= 1
+      gqo[j] += g[j] * wd * (eqo[j] * inv);
+      h[j] += wd * inv;
+      if (off > 0) gpo[j] += g[j] * epo[j] * h[j];
+    }
+  }
+  for (int64_t j = 0; j < n; ++j) gh[j] += g[j] * e0[j] * h[j];
 }
 
 // Log-domain forward for one output t; fills la[d - a] = log A(t,d) when given.
@@ -716,69 +922,91 @@ int64_t until_tile(int64_t a, int64_t last) {
   return std::clamp<int64_t>(kUntilTileBuffer / (last - a + 1), 1, kUntilTile);
 }
 
+// Scratch slots 0-5 hold the row; the callers use 6 and up.
 template <typename scalar_t>
 UntilRow load_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
-                        int64_t length, int64_t a, int64_t last, double k, Scratch& scratch) {
+                        int64_t length, int64_t a, int64_t last, double k,
+                        bool log_domain_only, Scratch& scratch) {
+  const int64_t valid = length - a;
   double* p = scratch.d(0, length);
   double* q = scratch.d(1, length);
-  double* p0 = scratch.d(2, length - a);
+  double* p0 = scratch.d(2, valid);
   for (int64_t u = 0; u < length; ++u) {
     p[u] = -k * static_cast<double>(phi[u]);
     q[u] = -k * static_cast<double>(psi[u]);
   }
-  for (int64_t t = 0; t < length - a; ++t) p0[t] = -k * static_cast<double>(head[t]);
-  return UntilRow{p, q, p0, length, a, last};
+  for (int64_t t = 0; t < valid; ++t) p0[t] = -k * static_cast<double>(head[t]);
+  UntilRow row{p, q, p0, length, a, last};
+  if (log_domain_only) return row;
+  double lo = 0.0, hi = 0.0;
+  until_range(row, 0, valid, last, lo, hi);
+  if (hi - lo <= kLinearRange) {
+    // One reference for the whole row: each exponential computed once, not once per tile.
+    double* ep = scratch.d(3, length);
+    double* eq = scratch.d(4, length);
+    double* e0 = scratch.d(5, valid);
+    exp_shifted(q + a, hi, eq + a, length - a);
+    exp_shifted(p + a + 1, hi, ep + a + 1, length - a - 1);
+    exp_shifted(p0, hi, e0, valid);
+    row.linear = true;
+    row.hi = hi;
+    row.ep = ep;
+    row.eq = eq;
+    row.e0 = e0;
+  }
+  return row;
 }
 
 template <typename scalar_t>
 void lse_until_forward_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
                            int64_t length, int64_t a, int64_t last, double k, double empty,
                            bool log_domain_only, scalar_t* out, double* L, Scratch& scratch) {
-  const UntilRow row = load_until_row(phi, psi, head, length, a, last, k, scratch);
+  const UntilRow row =
+      load_until_row(phi, psi, head, length, a, last, k, log_domain_only, scratch);
   const int64_t valid = length - a;
   const int64_t tile = until_tile(a, last);
   const int64_t span = tile + last - a + 1;
-  double* ep = scratch.d(3, span);
-  double* eq = scratch.d(4, span);
-  double* e0 = scratch.d(5, tile);
-  double* phi_sum = scratch.d(6, tile);
-  double* z = scratch.d(7, tile);
+  double* ep_buf = scratch.d(6, span);
+  double* eq_buf = scratch.d(7, span);
+  double* e0_buf = scratch.d(8, tile);
+  double* phi_sum = scratch.d(9, tile);
+  double* z = scratch.d(10, tile);
   for (int64_t t0 = 0; t0 < valid; t0 += tile) {
     const int64_t n = std::min(tile, valid - t0);
     const int64_t d_end = std::min(last, length - 1 - t0);
-    double hi = 0.0;
-    if (!log_domain_only && tile_is_linear(row, t0, n, d_end, hi)) {
-      linear_tile_forward(row, t0, n, d_end - a + 1, hi, ep, eq, e0, phi_sum, z, nullptr);
-      for (int64_t j = 0; j < n; ++j) L[t0 + j] = std::log(z[j]) - hi;
+    TileTerms terms{};
+    if (until_tile_terms(row, t0, n, d_end, log_domain_only, ep_buf, eq_buf, e0_buf, terms)) {
+      linear_tile_forward(terms.ep, terms.eq, terms.e0, n, d_end - a + 1, valid - t0, phi_sum,
+                          z, nullptr);
+      log_shifted(z, -terms.hi, L + t0, n);  // z >= 1 / 2: positive and normal
     } else {
       for (int64_t t = t0; t < t0 + n; ++t) L[t] = log_until_forward(row, t, nullptr);
     }
   }
-  for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(L[t] / k);
-  for (int64_t t = valid; t < length; ++t) {
-    out[t] = static_cast<scalar_t>(empty);
-    L[t] = 0.0;
-  }
+  const double inv_k = 1.0 / k;
+  for (int64_t t = 0; t < valid; ++t) out[t] = static_cast<scalar_t>(L[t] * inv_k);
+  for (int64_t t = valid; t < length; ++t) out[t] = static_cast<scalar_t>(empty);
 }
 
 // Accumulates into gp, gq (indexed by sample, [T]) and gh (indexed by output, [T - a]).
 template <typename scalar_t>
 void lse_until_backward_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
                             const scalar_t* g, int64_t length, int64_t a, int64_t last,
-                            double k, bool log_domain_only, double* __restrict gp,
-                            double* __restrict gq, double* __restrict gh, Scratch& scratch) {
-  const UntilRow row = load_until_row(phi, psi, head, length, a, last, k, scratch);
+                            double k, bool log_domain_only, double* gp, double* gq, double* gh,
+                            Scratch& scratch) {
+  const UntilRow row =
+      load_until_row(phi, psi, head, length, a, last, k, log_domain_only, scratch);
   const int64_t valid = length - a;
   const int64_t tile = until_tile(a, last);
   const int64_t nd_max = last - a + 1;
   const int64_t span = tile + nd_max;
-  double* ep = scratch.d(3, span);
-  double* eq = scratch.d(4, span);
-  double* e0 = scratch.d(5, tile);
-  double* phi_sum = scratch.d(6, tile);
-  // Slot 7 holds, per tile: z, 1/z, h, g, then the A(t,d) buffer (fast path) or the
+  double* ep_buf = scratch.d(6, span);
+  double* eq_buf = scratch.d(7, span);
+  double* e0_buf = scratch.d(8, tile);
+  double* phi_sum = scratch.d(9, tile);
+  // Slot 10 holds, per tile: z, 1/z, h, g, then the A(t,d) buffer (fast path) or the
   // log A(t,d) buffer of one output (log-domain path).
-  double* z = scratch.d(7, 4 * tile + std::max(tile * nd_max, nd_max));
+  double* z = scratch.d(10, 4 * tile + std::max(tile * nd_max, nd_max));
   double* inv_z = z + tile;
   double* h = inv_z + tile;
   double* gt = h + tile;
@@ -787,40 +1015,15 @@ void lse_until_backward_row(const scalar_t* phi, const scalar_t* psi, const scal
     const int64_t n = std::min(tile, valid - t0);
     const int64_t d_end = std::min(last, length - 1 - t0);
     const int64_t nd = d_end - a + 1;
-    const int64_t base = t0 + a;
-    double hi = 0.0;
-    if (!log_domain_only && tile_is_linear(row, t0, n, d_end, hi)) {
-      linear_tile_forward(row, t0, n, nd, hi, ep, eq, e0, phi_sum, z, a_buf);
+    TileTerms terms{};
+    if (until_tile_terms(row, t0, n, d_end, log_domain_only, ep_buf, eq_buf, e0_buf, terms)) {
+      linear_tile_forward(terms.ep, terms.eq, terms.e0, n, nd, valid - t0, phi_sum, z, a_buf);
       for (int64_t j = 0; j < n; ++j) {
         inv_z[j] = 1.0 / z[j];
-        h[j] = 0.0;
         gt[j] = static_cast<double>(g[t0 + j]);
       }
-      for (int64_t off = nd - 1; off >= 0; --off) {
-        const int64_t live = std::min(n, valid - t0 - off);
-        const double* __restrict ao = a_buf + off * n;
-        const double* __restrict eqo = eq + off;
-        const double* __restrict epo = ep + off;
-        double* __restrict gqo = gq + base + off;
-        double* __restrict gpo = gp + base + off;
-        if (off > 0) {
-          for (int64_t j = 0; j < live; ++j) {
-            const double inv = 1.0 / ao[j];
-            const double wd = inv * inv_z[j];
-            gqo[j] += gt[j] * wd * (eqo[j] * inv);
-            h[j] += wd * inv;
-            gpo[j] += gt[j] * epo[j] * h[j];
-          }
-        } else {
-          for (int64_t j = 0; j < live; ++j) {
-            const double inv = 1.0 / ao[j];
-            const double wd = inv * inv_z[j];
-            gqo[j] += gt[j] * wd * (eqo[j] * inv);
-            h[j] += wd * inv;
-            gh[t0 + j] += gt[j] * e0[j] * h[j];
-          }
-        }
-      }
+      linear_tile_backward(terms.ep, terms.eq, terms.e0, a_buf, inv_z, gt, n, nd, valid - t0,
+                           h, gp + t0 + a, gq + t0 + a, gh + t0);
     } else {
       double* la = a_buf;
       for (int64_t t = t0; t < t0 + n; ++t) {
@@ -859,6 +1062,9 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
     ctx->saved_data["hard"] = sem.hard;
     ctx->saved_data["k"] = sem.temperature;
     ctx->saved_data["log_only"] = log_domain_only;
+    // With a = 0 the caller passes phi itself as phi_head: then the backward folds the head
+    // gradient into phi's, sparing a full-size tensor and the engine's add of the two.
+    ctx->saved_data["head_is_phi"] = head_in.is_same(phi_in);
     if (sem.hard) {
       Tensor src = at::empty({batch, length}, phi.options().dtype(at::kInt));
       AT_DISPATCH_FLOATING_TYPES(phi.scalar_type(), "stl_hard_until", [&] {
@@ -907,21 +1113,41 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
     const int64_t batch = g.size(0), length = g.size(1);
     const int64_t a = ctx->saved_data["a"].toInt();
     const int64_t last = ctx->saved_data["last"].toInt();
-    Tensor gphi = at::zeros_like(g), gpsi = at::zeros_like(g), ghead = at::zeros_like(g);
-    if (ctx->saved_data["hard"].toBool()) {
+    const bool head_is_phi = ctx->saved_data["head_is_phi"].toBool();
+    const bool hard = ctx->saved_data["hard"].toBool();
+    // Hard scatters into zeros; LSE writes every element.
+    Tensor gphi = hard ? at::zeros_like(g) : at::empty_like(g);
+    Tensor gpsi = hard ? at::zeros_like(g) : at::empty_like(g);
+    Tensor ghead;
+    if (!head_is_phi) ghead = at::zeros_like(g);
+    if (hard) {
       const Tensor& src = saved[0];
       AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_hard_until_backward", [&] {
         const scalar_t* pg = g.data_ptr<scalar_t>();
         const Index* ps = src.data_ptr<Index>();
         scalar_t* out[3] = {gphi.data_ptr<scalar_t>(), gpsi.data_ptr<scalar_t>(),
-                            ghead.data_ptr<scalar_t>()};
+                            head_is_phi ? gphi.data_ptr<scalar_t>() : ghead.data_ptr<scalar_t>()};
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           for (int64_t r = begin; r < end; ++r) {
             const int64_t o = r * length;
+            // Runs of outputs with one source are summed first, as in the window backward.
+            Index current = -1;
+            double acc = 0.0;
+            auto flush = [&] {
+              if (current >= 0) {
+                out[current / length][o + current % length] += static_cast<scalar_t>(acc);
+              }
+            };
             for (int64_t t = 0; t < length; ++t) {
-              const int64_t s = ps[o + t];
-              if (s >= 0) out[s / length][o + s % length] += pg[o + t];
+              const Index s = ps[o + t];
+              if (s != current) {
+                flush();
+                current = s;
+                acc = 0.0;
+              }
+              acc += static_cast<double>(pg[o + t]);
             }
+            flush();
           }
         });
       });
@@ -936,7 +1162,7 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
         const scalar_t* pg = g.data_ptr<scalar_t>();
         scalar_t* gphi_p = gphi.data_ptr<scalar_t>();
         scalar_t* gpsi_p = gpsi.data_ptr<scalar_t>();
-        scalar_t* ghead_p = ghead.data_ptr<scalar_t>();
+        scalar_t* ghead_p = head_is_phi ? nullptr : ghead.data_ptr<scalar_t>();
         const int64_t valid = length - a;
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           Scratch scratch;
@@ -948,11 +1174,15 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
             std::fill(gh.begin(), gh.end(), 0.0);
             lse_until_backward_row(pphi + o, ppsi + o, phead + o, pg + o, length, a, last, k,
                                    log_only, gp.data(), gq.data(), gh.data(), scratch);
+            if (head_is_phi) {
+              for (int64_t t = 0; t < valid; ++t) gp[t] += gh[t];
+            } else {
+              for (int64_t t = 0; t < valid; ++t) ghead_p[o + t] = static_cast<scalar_t>(gh[t]);
+            }
             for (int64_t u = 0; u < length; ++u) {
               gphi_p[o + u] = static_cast<scalar_t>(gp[u]);
               gpsi_p[o + u] = static_cast<scalar_t>(gq[u]);
             }
-            for (int64_t t = 0; t < valid; ++t) ghead_p[o + t] = static_cast<scalar_t>(gh[t]);
           }
         });
       });
@@ -962,7 +1192,49 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
 };
 
 // =====================================================================================
-// Sentinel to infinity.
+// Clamp to the sentinel, and sentinel to infinity: elementwise, one pass each way.
+
+class ClampFunction : public torch::autograd::Function<ClampFunction> {
+ public:
+  static Tensor forward(AutogradContext* ctx, const Tensor& input, double big) {
+    const Tensor x = input.contiguous();
+    Tensor out = at::empty_like(x);
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_clamp_to_sentinel", [&] {
+      const scalar_t* px = x.data_ptr<scalar_t>();
+      scalar_t* po = out.data_ptr<scalar_t>();
+      const auto hi = static_cast<scalar_t>(big);
+      at::parallel_for(0, x.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
+        for (int64_t i = begin; i < end; ++i) {
+          const scalar_t v = px[i];
+          po[i] = v < -hi ? -hi : (v > hi ? hi : v);  // NaN stays NaN, as in at::clamp
+        }
+      });
+    });
+    ctx->saved_data["big"] = big;
+    ctx->save_for_backward({x});
+    return out;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
+    check_not_double_backward();
+    const Tensor x = ctx->get_saved_variables()[0];
+    const Tensor g = grad_outputs[0].contiguous();
+    const double big = ctx->saved_data["big"].toDouble();
+    Tensor gx = at::empty_like(g);
+    AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_clamp_to_sentinel_backward", [&] {
+      const scalar_t* px = x.data_ptr<scalar_t>();
+      const scalar_t* pg = g.data_ptr<scalar_t>();
+      scalar_t* po = gx.data_ptr<scalar_t>();
+      const auto hi = static_cast<scalar_t>(big);
+      at::parallel_for(0, g.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
+        for (int64_t i = begin; i < end; ++i) {
+          po[i] = (px[i] >= -hi && px[i] <= hi) ? pg[i] : scalar_t(0);
+        }
+      });
+    });
+    return {gx, Tensor()};
+  }
+};
 
 class SentinelFunction : public torch::autograd::Function<SentinelFunction> {
  public:
@@ -999,7 +1271,8 @@ class SentinelFunction : public torch::autograd::Function<SentinelFunction> {
       const auto hi = static_cast<scalar_t>(0.5 * big);
       at::parallel_for(0, g.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
         for (int64_t i = begin; i < end; ++i) {
-          po[i] = (px[i] < hi && px[i] > -hi) ? pg[i] : scalar_t(0);
+          // As the fallback's where(): NaN is neither mapped nor masked.
+          po[i] = (px[i] >= hi || px[i] <= -hi) ? scalar_t(0) : pg[i];
         }
       });
     });
@@ -1007,9 +1280,37 @@ class SentinelFunction : public torch::autograd::Function<SentinelFunction> {
   }
 };
 
+// Whether every element v of x has -bound < v < bound (inclusive: <=); false on NaN.
+bool all_within(const at::Tensor& x, double bound, bool inclusive) {
+  bool ok = true;
+  AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_all_within", [&] {
+    const scalar_t* p = x.data_ptr<scalar_t>();
+    const auto b = static_cast<scalar_t>(bound);
+    const int64_t n = x.numel();
+    constexpr int64_t kChunk = 4096;  // exit early, but keep the inner loop branch-free
+    for (int64_t i0 = 0; i0 < n && ok; i0 += kChunk) {
+      const int64_t i1 = std::min(n, i0 + kChunk);
+      bool chunk_ok = true;
+      for (int64_t i = i0; i < i1; ++i) {
+        chunk_ok &= inclusive ? (p[i] >= -b && p[i] <= b) : (p[i] > -b && p[i] < b);
+      }
+      ok = chunk_ok;
+    }
+  });
+  return ok;
+}
+
 }  // namespace
 
+// Both are the identity on the common inputs (finite margins, traces without infinities):
+// one read-only pass to find out spares the op's output and its backward pass.
+at::Tensor clamp_to_sentinel(const at::Tensor& x, double big) {
+  if (x.is_contiguous() && all_within(x, big, /*inclusive=*/true)) return x;
+  return ClampFunction::apply(x, big);
+}
+
 at::Tensor sentinel_to_inf(const at::Tensor& x, double big) {
+  if (x.is_contiguous() && all_within(x, 0.5 * big, /*inclusive=*/false)) return x;
   return SentinelFunction::apply(x, big);
 }
 

@@ -1,6 +1,8 @@
 // Hand-written CPU kernels, with exact hand-written backward passes, for the temporal
 // operators of robustness.cc: the windowed max/min behind eventually/always and the core
-// of until, under hard and log-sum-exp (LSE) semantics, on [B, T] float or double tensors.
+// of until, under hard and log-sum-exp (LSE) semantics, on [B, T] float or double tensors;
+// plus the two elementwise steps around them under LSE (clamp to, and map back from, the
+// `big` sentinel).
 //
 // robustness.cc calls these for CPU tensors and keeps its batched tensor-op code as the
 // fallback for every other device, so results do not depend on which path ran (the tests
@@ -44,9 +46,15 @@ at::Tensor window(const at::Tensor& x, int64_t a, int64_t last, bool take_max,
 at::Tensor until(const at::Tensor& phi, const at::Tensor& psi, const at::Tensor& phi_head,
                  int64_t a, int64_t last, const TemporalSemantics& semantics);
 
+// An LSE predicate's margin clamped to [-big, big] (so no infinity reaches a log-sum-exp),
+// the gradient passing where -big <= x <= big, as at::clamp's does. One pass each way
+// (at::clamp's backward builds its mask from three more full-size temporaries), and x
+// itself, no node at all, when every element is already within range.
+at::Tensor clamp_to_sentinel(const at::Tensor& x, double big);
+
 // The last step of an LSE evaluation: +inf where x >= big / 2, -inf where x <= -big / 2,
 // x elsewhere, the gradient passing only there. One pass each way instead of the
-// compare/where chain of the tensor-op version.
+// compare/where chain of the tensor-op version, and x itself when nothing is mapped.
 at::Tensor sentinel_to_inf(const at::Tensor& x, double big);
 
 // Test hooks. Each sets a thread-local switch for its lifetime; ops read it when they
