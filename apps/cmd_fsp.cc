@@ -144,7 +144,13 @@ bool exists(const std::string& path) {
   struct stat st {};
   return ::stat(path.c_str(), &st) == 0;
 }
+// mkdir -p.
 void make_dir(const std::string& path) {
+  for (size_t slash = path.find('/', 1); slash != std::string::npos;
+       slash = path.find('/', slash + 1)) {
+    const std::string parent = path.substr(0, slash);
+    if (!is_dir(parent)) ::mkdir(parent.c_str(), 0755);
+  }
   if (::mkdir(path.c_str(), 0755) != 0 && !is_dir(path)) {
     throw UserError("cannot create folder '" + path + "': " + std::strerror(errno));
   }
@@ -342,6 +348,20 @@ class Progress {
   std::chrono::steady_clock::time_point start_;
 };
 
+// The gradient-BR options a run was trained with.
+trainers::GradientBrOptions br_options(const FspConfig& config) {
+  trainers::GradientBrOptions br;
+  br.epochs = config.epochs;
+  br.lr = config.lr;
+  br.restarts = config.restarts;
+  br.warm_start = config.warm_start;
+  br.train_semantics = {stl::parse_semantics(config.train_semantics), config.temperature};
+  br.opponent_samples = config.opponent_samples;
+  br.hidden = config.hidden;
+  br.dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
+  return br;
+}
+
 void run_fsp(FspArgs args) {
   const bool resuming = !args.resume.empty();
   std::string dir = resuming ? args.resume : args.out;
@@ -374,15 +394,7 @@ void run_fsp(FspArgs args) {
   // config.yaml last: its presence marks a folder that --resume can continue.
   io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
 
-  trainers::GradientBrOptions br;
-  br.epochs = config.epochs;
-  br.lr = config.lr;
-  br.restarts = config.restarts;
-  br.warm_start = config.warm_start;
-  br.train_semantics = {stl::parse_semantics(config.train_semantics), config.temperature};
-  br.opponent_samples = config.opponent_samples;
-  br.hidden = config.hidden;
-  br.dtype = dtype;
+  const trainers::GradientBrOptions br = br_options(config);
   const trainers::GradientBestResponse oracle(br);
 
   Progress progress(config.iterations, config.epochs);
@@ -425,7 +437,93 @@ void run_fsp(FspArgs args) {
   }
 }
 
+
+// ---------------------------------------------------------------------------------
+// `stlgame exploit`: an independent exploitability check of a run's saved averages.
+
+struct ExploitArgs {
+  std::string run;
+  int iteration = -1;  // -1: the final averages
+  int restarts = 4;
+  int epochs = 400;
+  uint64_t seed = 12345;
+  std::string out;
+};
+
+void run_exploit(const ExploitArgs& args) {
+  const std::string& dir = args.run;
+  if (!exists(dir + "/config.yaml")) {
+    throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
+  }
+  const FspConfig config =
+      FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
+  config.validate();
+  const envs::Scenario scenario = envs::load_scenario(dir + "/scenario.yaml");
+  const trainers::FspState state = read_state(dir);
+  const int done = state.next_iteration();
+  const int k = args.iteration < 0 ? done : args.iteration;
+  if (k < 0 || k > done) {
+    throw UserError("--iteration " + std::to_string(args.iteration) + " is out of range: the run has " +
+                    std::to_string(done) + " finished iterations (0.." + std::to_string(done) + ")");
+  }
+  if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
+  // The averages of iteration k, rebuilt with the run's averaging rule.
+  const auto rule = trainers::parse_averaging_rule(config.averaging);
+  std::vector<double> weights{1.0};
+  for (int j = 0; j < k; ++j) weights = trainers::updated_weights(weights, j, rule);
+
+  trainers::GradientBrOptions br = br_options(config);
+  br.restarts = args.restarts;
+  br.epochs = args.epochs;
+  br.warm_start = false;  // fresh BRs, from scratch
+  const trainers::GradientBestResponse oracle(br);
+  trainers::StlFspProblem problem(scenario, oracle,
+                                  {config.init, args.seed, true, config.hidden, br.dtype}, "");
+  problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
+  Progress progress(1, br.epochs);
+  const trainers::FspState profile{weights, weights, {}};
+  trainers::FspProblem& p = problem;
+  std::fprintf(stderr, "[exploit] training fresh BRs (%d restarts x %d epochs) against the "
+                       "averages of iteration %d\n", br.restarts, br.epochs, k);
+  problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
+  // One FSP step on a copy of the state computes exactly the logged quantities.
+  trainers::FspState probe = profile;
+  for (int j = 0; j < k; ++j) probe.history.push_back({});
+  const trainers::FspState after =
+      trainers::run_fictitious_play(p, {k + 1, rule}, probe);
+  const trainers::IterationSummary& s = after.history.back();
+  nlohmann::json j = summary_json(s);
+  j["run"] = dir;
+  j["restarts"] = br.restarts;
+  j["epochs"] = br.epochs;
+  j["seed"] = args.seed;
+  j["logged_exploitability"] =
+      k < done ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
+               : nlohmann::json(nullptr);
+  const std::string out = args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
+  io::write_file_atomic(out, j.dump(1) + "\n");
+  std::fprintf(stderr, "\n");
+  std::printf("iteration %d: independent exploitability %.4f (gain ego %.4f, opp %.4f)", k,
+              s.exploitability, s.gain_ego, s.gain_opp);
+  if (k < done) std::printf(", logged %.4f", state.history[static_cast<size_t>(k)].exploitability);
+  std::printf("\nwritten: %s\n", out.c_str());
+}
+
 }  // namespace
+
+void register_exploit_command(CLI::App& app) {
+  auto args = std::make_shared<ExploitArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "exploit", "independent exploitability check: fresh BRs against a run's saved averages");
+  cmd->add_option("--run", args->run, "run folder")->required();
+  cmd->add_option("--iteration", args->iteration,
+                  "the averages of iteration k (default: the final averages)");
+  cmd->add_option("--restarts", args->restarts, "BR initialisations")->capture_default_str();
+  cmd->add_option("--epochs", args->epochs, "BR epochs")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "seed of the fresh BRs")->capture_default_str();
+  cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
+  cmd->callback([args]() { run_exploit(*args); });
+}
 
 void register_fsp_command(CLI::App& app) {
   auto args = std::make_shared<FspArgs>();

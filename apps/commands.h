@@ -11,5 +11,6 @@ namespace stlgame::apps {
 
 void register_stl_command(CLI::App& app);
 void register_fsp_command(CLI::App& app);
+void register_exploit_command(CLI::App& app);
 
 }  // namespace stlgame::apps

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   app.parse_complete_callback([&threads]() { at::set_num_threads(threads); });
   stlgame::apps::register_stl_command(app);
   stlgame::apps::register_fsp_command(app);
+  stlgame::apps::register_exploit_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

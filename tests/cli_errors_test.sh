@@ -50,6 +50,28 @@ expect_error semantics "unknown semantics 'soft'" stl --spec "x > 0" --trace "$t
 expect_error bad_flag "--bogus" stl --spec "x > 0" --trace "$tmp/good.csv" --bogus
 expect_error temperature "temperature" stl --spec "x > 0" --trace "$tmp/good.csv" --semantics lse --temperature -1
 
+# fsp / exploit: a bad config is refused before any work starts, and nothing is written.
+configs=$data/../../configs
+sed 's/^dt: 0.1 .*/dt: -0.1/' "$configs/vehicles.yaml" >"$tmp/negdt.yaml"
+sed 's/^horizon: 50 .*/horizon: many/' "$configs/vehicles.yaml" >"$tmp/badtype.yaml"
+{ cat "$configs/vehicles.yaml"; echo "colour: blue"; } >"$tmp/unknown.yaml"
+sed 's/ego_x - opp_x/ego_w - opp_x/' "$configs/vehicles.yaml" >"$tmp/badsignal.yaml"
+expect_error fsp_init "initial condition 7 is out of range" fsp --scenario "$configs/vehicles.yaml" --init 7 --out "$tmp/run_init"
+expect_error fsp_dt "'dt' must be > 0" fsp --scenario "$tmp/negdt.yaml" --out "$tmp/run_dt"
+expect_error fsp_type "'horizon' must be an integer" fsp --scenario "$tmp/badtype.yaml" --out "$tmp/run_type"
+expect_error fsp_unknown_key "unknown key 'colour'" fsp --scenario "$tmp/unknown.yaml" --out "$tmp/run_key"
+expect_error fsp_signal "unknown signal 'ego_w'" fsp --scenario "$tmp/badsignal.yaml" --out "$tmp/run_sig"
+expect_error fsp_missing "cannot open" fsp --scenario "$tmp/none.yaml" --out "$tmp/run_missing"
+expect_error fsp_br "--br 'ppo' is not available" fsp --scenario "$configs/vehicles.yaml" --br ppo --out "$tmp/run_br"
+expect_error fsp_epochs "--epochs must be >= 1" fsp --scenario "$configs/vehicles.yaml" --epochs 0 --out "$tmp/run_ep"
+expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
+expect_error exploit_run "is not a run folder" exploit --run "$tmp"
+for d in run_init run_dt run_type run_key run_sig run_missing run_br run_ep; do
+  [ -e "$tmp/$d" ] && { echo "FAIL: $d was created by a refused run"; fail=1; }
+done
+"$bin" fsp --help | grep -q -- "--resume" || { echo "FAIL fsp --help"; fail=1; }
+"$bin" exploit --help | grep -q -- "--iteration" || { echo "FAIL exploit --help"; fail=1; }
+
 # Good input: values, and inf/-inf under --all.
 out=$("$bin" stl --spec "eventually[1,1](x > 0)" --trace "$tmp/good.csv" --all)
 expected=$'-0.25\n1\n-inf'

@@ -45,13 +45,13 @@ StlFspProblem::StlFspProblem(const envs::Scenario& scenario, const BestResponseO
   }
 }
 
-void StlFspProblem::load_populations(size_t count) {
+void StlFspProblem::load_populations_from(const std::string& dir, size_t count) {
   const auto options = at::TensorOptions().dtype(options_.dtype);
   for (Role role : {Role::kEgo, Role::kOpp}) {
     auto& pop = role == Role::kEgo ? ego_ : opp_;
     pop.clear();
     for (size_t i = 0; i < count; ++i) {
-      pop.push_back(policies::LstmStack::load(policy_path(policy_dir_, role, i), options));
+      pop.push_back(policies::LstmStack::load(policy_path(dir, role, i), options));
     }
   }
 }

@@ -44,7 +44,9 @@ class StlFspProblem final : public FspProblem {
   int64_t simulated_steps() const override { return simulated_steps_; }
 
   // Reloads the first `count` policies of each population from policy_dir (resume).
-  void load_populations(size_t count);
+  void load_populations(size_t count) { load_populations_from(policy_dir_, count); }
+  void load_populations_from(const std::string& dir, size_t count);
+  void set_progress(BrProgressCallback progress) { progress_ = std::move(progress); }
   policies::MixturePolicy mixture(Role role, const std::vector<double>& weights) const;
   const std::vector<policies::LstmStack>& population(Role role) const {
     return role == Role::kEgo ? ego_ : opp_;
