@@ -110,9 +110,9 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t
   } else {
     STLGAME_CHECK(rows.size(0) == batch, "one component per row");
     w_ = stack.w.index_select(0, rows);  // [B, 4H, in]
-    b_ = stack.b.index_select(0, rows).unsqueeze(2);
+    b_ = stack.b.index_select(0, rows);        // [B, 4H]
     hw_ = stack.head_w.index_select(0, rows);  // [B, m, H]
-    hb_ = stack.head_b.index_select(0, rows).unsqueeze(2);
+    hb_ = stack.head_b.index_select(0, rows);  // [B, m]
   }
   const int64_t hidden = stack.head_w.size(2);
   h_ = at::zeros({batch, hidden}, stack.w.options().requires_grad(false));
@@ -124,13 +124,15 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t
 
 at::Tensor LstmEpisode::act(const at::Tensor& obs) {
   const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);  // [B, in]
+  // Per-row weights: a broadcast multiply and a sum are vectorised kernels over the whole
+  // batch, where bmm would run one tiny GEMM per row, forward and backward.
   const at::Tensor gates =
-      shared_ ? at::addmm(b_, z, w_) : at::baddbmm(b_, w_, z.unsqueeze(2)).squeeze(2);  // [B, 4H]
+      shared_ ? at::addmm(b_, z, w_) : (w_ * z.unsqueeze(1)).sum(2) + b_;  // [B, 4H]
   const auto g = gates.chunk(4, 1);
   c_ = at::sigmoid(g[1]) * c_ + at::sigmoid(g[0]) * at::tanh(g[2]);
   h_ = at::sigmoid(g[3]) * at::tanh(c_);
-  const at::Tensor y = shared_ ? at::addmm(hb_, h_, hw_)
-                               : at::baddbmm(hb_, hw_, h_.unsqueeze(2)).squeeze(2);  // [B, m]
+  const at::Tensor y =
+      shared_ ? at::addmm(hb_, h_, hw_) : (hw_ * h_.unsqueeze(1)).sum(2) + hb_;  // [B, m]
   return mid_ + half_ * at::tanh(y);
 }
 

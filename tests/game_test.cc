@@ -233,5 +233,29 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   EXPECT_NEAR(trainers::expected_robustness(s, 1, ego, opp, torch::kFloat), br.value, 1e-5);
 }
 
+// A spec whose robustness is NaN (sqrt of a negative margin) stops training with a
+// UserError naming the epoch, instead of training on garbage.
+TEST(GradientBestResponse, NonFiniteRobustnessStopsTraining) {
+  std::string text = scenario_text("vehicles");
+  const size_t at = text.find("spec: >");
+  text = text.substr(0, at) + "spec: sqrt(ego_x - 5) > 0\n";
+  const envs::Scenario s = envs::parse_scenario(text, "nan.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(1);
+  policies::MixturePolicy opp{policies::LstmStack::random(1, {10, 2, 8}, gen, torch::kFloat), {1.0}};
+  trainers::GradientBrOptions options;
+  options.epochs = 5;
+  options.hidden = 8;
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.opponent = &opp;
+  try {
+    trainers::GradientBestResponse(options).train(req);
+    ADD_FAILURE() << "trained on NaN robustness";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("non-finite robustness at epoch 0"), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace stlgame
