@@ -53,6 +53,23 @@ def draw_regions(ax, regions, axes):
             ax.text(r["center"][0], r["center"][1], name, fontsize=7, ha="center")
 
 
+def arena(regions, rows, view, margin=1.0):
+    xs, ys = [], []
+    for r in (regions or {}).values():
+        if r["type"] == "box":
+            xs += [r["low"][view[0]], r["high"][view[0]]]
+            ys += [r["low"][view[1]], r["high"][view[1]]]
+        elif view == (0, 1):
+            xs += [r["center"][0] - r["radius"], r["center"][0] + r["radius"]]
+            ys += [r["center"][1] - r["radius"], r["center"][1] + r["radius"]]
+    names = "xyz"
+    for p in rows:
+        if int(p["t"]) == 0:
+            xs.append(float(p[names[view[0]]]))
+            ys.append(float(p[names[view[1]]]))
+    return (min(xs) - margin, min(ys) - margin), (max(xs) + margin, max(ys) + margin)
+
+
 def plot_trajectories(run, rows, scenario):
     samples = sorted({int(r["sample"]) for r in rows})
     dims = 3 if "z" in rows[0] else 2
@@ -70,7 +87,12 @@ def plot_trajectories(run, rows, scenario):
                 ax.plot(xs[0], ys[0], "o", color=color, ms=4)
         ax.set_xlabel(names[view[0]])
         ax.set_ylabel(names[view[1]])
-        ax.set_aspect("equal", adjustable="datalim")
+        # Frame the arena (regions and start points, plus a margin): policies that leave
+        # it run off the plot instead of shrinking the task to a dot.
+        lo, hi = arena(scenario.get("regions"), rows, view)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
     rhos = sorted({(int(r["sample"]), float(r["rho"])) for r in rows})
     mean_rho = sum(r for _, r in rhos) / len(rhos)
     axs[0][0].set_title(f"average profile: ego (blue) vs opponent (orange), "
