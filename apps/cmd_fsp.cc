@@ -47,7 +47,7 @@ struct FspConfig {
   std::string averaging = "uniform";
   int epochs = 200;
   double lr = 1e-3;
-  int restarts = 1;
+  int restarts = 4;
   bool warm_start = false;
   std::string train_semantics = "lse";
   double temperature = 10.0;
@@ -437,7 +437,6 @@ void run_fsp(FspArgs args) {
   }
 }
 
-
 // ---------------------------------------------------------------------------------
 // `stlgame exploit`: an independent exploitability check of a run's saved averages.
 
@@ -463,8 +462,9 @@ void run_exploit(const ExploitArgs& args) {
   const int done = state.next_iteration();
   const int k = args.iteration < 0 ? done : args.iteration;
   if (k < 0 || k > done) {
-    throw UserError("--iteration " + std::to_string(args.iteration) + " is out of range: the run has " +
-                    std::to_string(done) + " finished iterations (0.." + std::to_string(done) + ")");
+    throw UserError("--iteration " + std::to_string(args.iteration) +
+                    " is out of range: the run has " + std::to_string(done) +
+                    " finished iterations (0.." + std::to_string(done) + ")");
   }
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
   // The averages of iteration k, rebuilt with the run's averaging rule.
@@ -483,14 +483,15 @@ void run_exploit(const ExploitArgs& args) {
   Progress progress(1, br.epochs);
   const trainers::FspState profile{weights, weights, {}};
   trainers::FspProblem& p = problem;
-  std::fprintf(stderr, "[exploit] training fresh BRs (%d restarts x %d epochs) against the "
-                       "averages of iteration %d\n", br.restarts, br.epochs, k);
+  std::fprintf(stderr,
+               "[exploit] training fresh BRs (%d restarts x %d epochs) against the "
+               "averages of iteration %d\n",
+               br.restarts, br.epochs, k);
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   // One FSP step on a copy of the state computes exactly the logged quantities.
   trainers::FspState probe = profile;
   for (int j = 0; j < k; ++j) probe.history.push_back({});
-  const trainers::FspState after =
-      trainers::run_fictitious_play(p, {k + 1, rule}, probe);
+  const trainers::FspState after = trainers::run_fictitious_play(p, {k + 1, rule}, probe);
   const trainers::IterationSummary& s = after.history.back();
   nlohmann::json j = summary_json(s);
   j["run"] = dir;
@@ -500,7 +501,8 @@ void run_exploit(const ExploitArgs& args) {
   j["logged_exploitability"] =
       k < done ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
                : nlohmann::json(nullptr);
-  const std::string out = args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
+  const std::string out =
+      args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   io::write_file_atomic(out, j.dump(1) + "\n");
   std::fprintf(stderr, "\n");
   std::printf("iteration %d: independent exploitability %.4f (gain ego %.4f, opp %.4f)", k,

@@ -39,6 +39,7 @@ void BM_BrEpoch(benchmark::State& state, const std::string& game) {
   const auto opp = random_mixture(s, state.range(0));
   trainers::GradientBrOptions options;
   options.epochs = 20;
+  options.restarts = 1;
   const trainers::GradientBestResponse oracle(options);
   trainers::BrRequest req;
   req.scenario = &s;
@@ -61,9 +62,11 @@ BENCHMARK_CAPTURE(BM_BrEpoch, drones, std::string("drones"))
     ->Arg(50)
     ->Unit(benchmark::kMillisecond);
 
-void BM_FspIteration(benchmark::State& state, const std::string& game, int components) {
+void BM_FspIteration(benchmark::State& state, const std::string& game, int components,
+                     int restarts) {
   const auto& s = scenario(game);
-  trainers::GradientBrOptions options;  // defaults: 200 epochs, 1 restart, LSE 10
+  trainers::GradientBrOptions options;  // defaults: 200 epochs, LSE 10
+  options.restarts = restarts;
   const trainers::GradientBestResponse oracle(options);
   const auto ego = random_mixture(s, components), opp = random_mixture(s, components);
   for (auto _ : state) {
@@ -77,11 +80,19 @@ void BM_FspIteration(benchmark::State& state, const std::string& game, int compo
     benchmark::DoNotOptimize(a.value + b.value);
   }
 }
-BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51, std::string("vehicles"), 51)
+BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts1, std::string("vehicles"), 51, 1)
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, drones_101, std::string("drones"), 101)
+BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts4, std::string("vehicles"), 51, 4)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts1, std::string("drones"), 101, 1)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts4, std::string("drones"), 101, 4)
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();

@@ -97,19 +97,28 @@ LstmStack LstmStack::load(const std::string& path, at::TensorOptions options) {
   return LstmStack{tensors[0], tensors[1], tensors[2], tensors[3]}.to(options);
 }
 
-LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t batch,
+LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool tiled, int64_t batch,
                          const at::Tensor& action_low, const at::Tensor& action_high,
                          const at::Tensor& obs_scale)
-    : shared_(!rows.defined()) {
-  if (shared_) {
-    STLGAME_CHECK(stack.count() == 1, "rows are needed for a stack of several policies");
+    : count_(stack.count()) {
+  STLGAME_CHECK(!(tiled && rows.defined()), "tiled is a layout without explicit rows");
+  if (!rows.defined() && count_ == 1) {
+    mode_ = Mode::kShared;
     w_ = stack.w.select(0, 0).t();  // [in, 4H]
     b_ = stack.b.select(0, 0);
     hw_ = stack.head_w.select(0, 0).t();  // [H, m]
     hb_ = stack.head_b.select(0, 0);
+  } else if (!rows.defined()) {
+    STLGAME_CHECK(batch % count_ == 0, "blocks need B to be a multiple of the components");
+    mode_ = tiled ? Mode::kTiles : Mode::kBlocks;
+    w_ = stack.w.transpose(1, 2);        // [K, in, 4H]
+    b_ = stack.b.unsqueeze(1);           // [K, 1, 4H]
+    hw_ = stack.head_w.transpose(1, 2);  // [K, H, m]
+    hb_ = stack.head_b.unsqueeze(1);     // [K, 1, m]
   } else {
     STLGAME_CHECK(rows.size(0) == batch, "one component per row");
-    w_ = stack.w.index_select(0, rows);  // [B, 4H, in]
+    mode_ = Mode::kPerRow;
+    w_ = stack.w.index_select(0, rows);        // [B, 4H, in]
     b_ = stack.b.index_select(0, rows);        // [B, 4H]
     hw_ = stack.head_w.index_select(0, rows);  // [B, m, H]
     hb_ = stack.head_b.index_select(0, rows);  // [B, m]
@@ -122,18 +131,35 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t
   inv_scale_ = 1.0 / obs_scale;
 }
 
+at::Tensor LstmEpisode::linear(const at::Tensor& x, const at::Tensor& w,
+                               const at::Tensor& b) const {
+  switch (mode_) {
+    case Mode::kShared:
+      return at::addmm(b, x, w);
+    case Mode::kBlocks: {
+      const int64_t batch = x.size(0);
+      return at::baddbmm(b, x.view({count_, batch / count_, x.size(1)}), w).view({batch, -1});
+    }
+    case Mode::kTiles: {
+      // Row i = r * K + c plays component c: [R, K, in] -> [K, R, in], one GEMM each.
+      const int64_t batch = x.size(0);
+      const at::Tensor xt = x.view({batch / count_, count_, x.size(1)}).transpose(0, 1);
+      return at::baddbmm(b, xt, w).transpose(0, 1).reshape({batch, -1});
+    }
+    case Mode::kPerRow:
+      // A broadcast multiply and a sum are vectorised kernels over the whole batch, where
+      // bmm would run one tiny GEMM per row, forward and backward.
+      return (w * x.unsqueeze(1)).sum(2) + b;
+  }
+  return x;
+}
+
 at::Tensor LstmEpisode::act(const at::Tensor& obs) {
   const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);  // [B, in]
-  // Per-row weights: a broadcast multiply and a sum are vectorised kernels over the whole
-  // batch, where bmm would run one tiny GEMM per row, forward and backward.
-  const at::Tensor gates =
-      shared_ ? at::addmm(b_, z, w_) : (w_ * z.unsqueeze(1)).sum(2) + b_;  // [B, 4H]
-  const auto g = gates.chunk(4, 1);
+  const auto g = linear(z, w_, b_).chunk(4, 1);             // gates [B, 4H]
   c_ = at::sigmoid(g[1]) * c_ + at::sigmoid(g[0]) * at::tanh(g[2]);
   h_ = at::sigmoid(g[3]) * at::tanh(c_);
-  const at::Tensor y =
-      shared_ ? at::addmm(hb_, h_, hw_) : (hw_ * h_.unsqueeze(1)).sum(2) + hb_;  // [B, m]
-  return mid_ + half_ * at::tanh(y);
+  return mid_ + half_ * at::tanh(linear(h_, hw_, hb_));  // [B, m]
 }
 
 }  // namespace stlgame::policies

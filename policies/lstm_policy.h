@@ -55,18 +55,25 @@ struct LstmStack {
 // The per-episode state of a batch of rows, each row playing one component of a stack.
 class LstmEpisode {
  public:
-  // rows [B] (long): the component each row plays; undefined means every row plays
-  // component 0 of a single-policy stack.
-  LstmEpisode(const LstmStack& stack, const at::Tensor& rows, int64_t batch,
+  // rows [B] (long): the component each row plays. Undefined means a regular layout:
+  // contiguous blocks (rows [c * B/K, (c + 1) * B/K) play component c; with K = 1 every
+  // row plays the one policy) or, with `tiled`, row i plays component i % K. Both run as
+  // K dense GEMMs instead of per-row weights.
+  LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool tiled, int64_t batch,
               const at::Tensor& action_low, const at::Tensor& action_high,
               const at::Tensor& obs_scale);
   // obs [B, obs_dim] -> action [B, m]; advances (h, c).
   at::Tensor act(const at::Tensor& obs);
 
  private:
-  bool shared_;                 // every row plays the one component: plain matmuls
-  at::Tensor w_, b_, hw_, hb_;  // shared: [4H, in], [4H], [m, H], [m]; else gathered per row
-  at::Tensor h_, c_;            // [B, H]
+  at::Tensor linear(const at::Tensor& x, const at::Tensor& w, const at::Tensor& b) const;
+  enum class Mode { kShared, kBlocks, kTiles, kPerRow };
+  Mode mode_ = Mode::kShared;
+  int64_t count_ = 1;  // components of the stack
+  // kShared: [in, 4H], [4H], [H, m], [m]; kBlocks and kTiles: [K, in, 4H], [K, 1, 4H],
+  // [K, H, m], [K, 1, m]; kPerRow: [B, 4H, in], [B, 4H], [B, m, H], [B, m] gathered per row.
+  at::Tensor w_, b_, hw_, hb_;
+  at::Tensor h_, c_;  // [B, H]
   at::Tensor mid_, half_, inv_scale_;
 };
 

@@ -209,6 +209,32 @@ TEST(Rollout, GradientsThroughBothPoliciesMatchFiniteDifferences) {
   }
 }
 
+// The ways a stack plays its rows (one shared policy, contiguous blocks, tiles, per-row
+// gathered weights) give the same rollout.
+TEST(Rollout, BlockAndPerRowPoliciesAgree) {
+  const envs::Scenario s = short_scenario("vehicles", 8);
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  at::Generator gen = at::detail::createCPUGenerator(9);
+  const policies::LstmShape shape{10, 2, 8};
+  const policies::LstmStack ego = policies::LstmStack::random(3, shape, gen, opts);
+  const policies::LstmStack opp = policies::LstmStack::random(1, shape, gen, opts);
+  const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
+  const auto blocks =
+      trainers::rollout(s, 2, 6, {&ego, at::Tensor()}, {&opp, at::Tensor()}, hard, opts);
+  const auto rows = trainers::rollout(s, 2, 6, {&ego, torch::tensor({0, 0, 1, 1, 2, 2})},
+                                      {&opp, torch::zeros({6}, torch::kLong)}, hard, opts);
+  EXPECT_TRUE(torch::allclose(blocks.ego_traj, rows.ego_traj, 1e-12, 1e-12));
+  EXPECT_TRUE(torch::allclose(blocks.opp_traj, rows.opp_traj, 1e-12, 1e-12));
+  const auto tiles =
+      trainers::rollout(s, 2, 6, {&opp, at::Tensor()}, {&ego, at::Tensor(), true}, hard, opts);
+  const auto tile_rows = trainers::rollout(s, 2, 6, {&opp, torch::zeros({6}, torch::kLong)},
+                                           {&ego, torch::tensor({0, 1, 2, 0, 1, 2})}, hard, opts);
+  EXPECT_TRUE(torch::allclose(tiles.opp_traj, tile_rows.opp_traj, 1e-12, 1e-12));
+  EXPECT_TRUE(torch::allclose(tiles.ego_traj, tile_rows.ego_traj, 1e-12, 1e-12));
+  // Different components really act differently.
+  EXPECT_FALSE(torch::allclose(blocks.ego_traj[0], blocks.ego_traj[2]));
+}
+
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   const envs::Scenario s =
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
@@ -218,6 +244,7 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
                               {0.5, 0.5}};
   trainers::GradientBrOptions options;
   options.epochs = 60;
+  options.restarts = 1;
   const trainers::GradientBestResponse oracle(options);
   trainers::BrRequest req;
   req.scenario = &s;
@@ -241,7 +268,8 @@ TEST(GradientBestResponse, NonFiniteRobustnessStopsTraining) {
   text = text.substr(0, at) + "spec: sqrt(ego_x - 5) > 0\n";
   const envs::Scenario s = envs::parse_scenario(text, "nan.yaml");
   at::Generator gen = at::detail::createCPUGenerator(1);
-  policies::MixturePolicy opp{policies::LstmStack::random(1, {10, 2, 8}, gen, torch::kFloat), {1.0}};
+  policies::MixturePolicy opp{policies::LstmStack::random(1, {10, 2, 8}, gen, torch::kFloat),
+                              {1.0}};
   trainers::GradientBrOptions options;
   options.epochs = 5;
   options.hidden = 8;

@@ -55,7 +55,7 @@ class BestResponseOracle {
 struct GradientBrOptions {
   int epochs = 200;
   double lr = 1e-3;
-  int restarts = 1;         // best of N initialisations, chosen on hard robustness
+  int restarts = 4;         // best of N initialisations, chosen on hard robustness
   bool warm_start = false;  // restart 0 starts from the previous BR of this role
   // Training semantics; reporting and selection always use hard robustness.
   stl::RobustnessOptions train_semantics{stl::Semantics::kLse, 10.0};

@@ -49,14 +49,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   torch::optim::Adam adam(trainee.parameters(), torch::optim::AdamOptions(options_.lr));
   const policies::LstmStack frozen = opponent.stack.to(options);  // requires_grad off
 
-  // Row r * per_restart + j: restart r against opponent component j (or sample j).
-  std::vector<int64_t> trainee_rows(batch), opp_rows(batch);
-  for (int64_t i = 0; i < batch; ++i) {
-    trainee_rows[i] = i / per_restart;
-    opp_rows[i] = i % per_restart;
-  }
-  const at::Tensor trainee_index = long_tensor(trainee_rows);
-  at::Tensor opp_index = long_tensor(opp_rows);
+  // Row r * per_restart + j: restart r (a block) against opponent component j (a tile),
+  // or against the j-th sample drawn this epoch.
+  at::Tensor opp_index;  // [B], sampled mode only
   at::Tensor row_weight = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble)
                               .to(options)
                               .repeat({restarts});
@@ -76,10 +71,12 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     if (sampled) {
       opp_index = at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen);
     }
-    // A single restart plays every row: plain matmuls instead of per-row gathered weights,
-    // whose backward would materialise a [B, 4H, in] gradient every step.
-    const PlayerBatch trainee_batch{&trainee, restarts == 1 ? at::Tensor() : trainee_index};
-    const PlayerBatch opp_batch{&frozen, opp_index};
+    // Restart r plays the contiguous rows [r * per_restart, (r + 1) * per_restart): block
+    // GEMMs, not per-row gathered weights whose backward would build [B, 4H, in] per step.
+    const PlayerBatch trainee_batch{&trainee, at::Tensor()};
+    // Exact expectation: row r * K + j plays component j, a tiled layout (dense GEMMs).
+    const PlayerBatch opp_batch =
+        sampled ? PlayerBatch{&frozen, opp_index} : PlayerBatch{&frozen, at::Tensor(), true};
     const RolloutResult r = req.role == Role::kEgo
                                 ? rollout(scenario, req.init, batch, trainee_batch, opp_batch,
                                           options_.train_semantics, options)

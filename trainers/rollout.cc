@@ -16,8 +16,8 @@ RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batc
   const at::Tensor low = vec(scenario.action_low), high = vec(scenario.action_high);
   const at::Tensor own_scale = vec(scenario.observation_scale);
   const at::Tensor obs_scale = at::cat({own_scale, own_scale});  // [2n]
-  policies::LstmEpisode ego_policy(*ego.stack, ego.rows, batch, low, high, obs_scale);
-  policies::LstmEpisode opp_policy(*opp.stack, opp.rows, batch, low, high, obs_scale);
+  policies::LstmEpisode ego_policy(*ego.stack, ego.rows, ego.tiled, batch, low, high, obs_scale);
+  policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, low, high, obs_scale);
 
   auto [s_ego, s_opp] = scenario.initial_states(init, batch, options);  // [B, n] each
   const int64_t steps = scenario.horizon - 1;

@@ -14,7 +14,10 @@ namespace stlgame::trainers {
 // Which policies a player's batch rows play.
 struct PlayerBatch {
   const policies::LstmStack* stack = nullptr;
-  at::Tensor rows;  // [B] long: component per row; undefined: every row plays component 0
+  // [B] long: the component per row. Undefined: contiguous blocks of B / K rows per
+  // component (K = 1: every row plays the one policy), run as dense GEMMs.
+  at::Tensor rows;
+  bool tiled = false;  // with rows undefined: row i plays component i % K
 };
 
 struct RolloutResult {
