@@ -481,17 +481,16 @@ void run_exploit(const ExploitArgs& args) {
                                   {config.init, args.seed, true, config.hidden, br.dtype}, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
   Progress progress(1, br.epochs);
-  const trainers::FspState profile{weights, weights, {}};
-  trainers::FspProblem& p = problem;
+  problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
                "[exploit] training fresh BRs (%d restarts x %d epochs) against the "
                "averages of iteration %d\n",
                br.restarts, br.epochs, k);
-  problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
-  // One FSP step on a copy of the state computes exactly the logged quantities.
-  trainers::FspState probe = profile;
-  for (int j = 0; j < k; ++j) probe.history.push_back({});
-  const trainers::FspState after = trainers::run_fictitious_play(p, {k + 1, rule}, probe);
+  // Iteration k of the same loop, from the state it started with, computes exactly the
+  // quantities the run logged (the history entries before k only fix the iteration count).
+  trainers::FspState start{weights, weights, std::vector<trainers::IterationSummary>(k)};
+  const trainers::FspState after =
+      trainers::run_fictitious_play(problem, {k + 1, rule}, std::move(start));
   const trainers::IterationSummary& s = after.history.back();
   nlohmann::json j = summary_json(s);
   j["run"] = dir;

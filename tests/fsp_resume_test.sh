@@ -53,3 +53,15 @@ if ! diff "$tmp/a" "$tmp/b"; then
 fi
 [ "$(wc -l <"$tmp/a")" -eq 6 ] || { echo "FAIL: expected 5 iterations"; exit 1; }
 echo "ok: identical exploitability curves"
+
+# `exploit` with the run's own BR settings and seed retrains the very same BRs, so its
+# "independent" value must equal the logged one exactly; other seeds give other BRs.
+"$bin" --threads 1 exploit --run "$tmp/whole" --iteration 4 --restarts 4 --epochs 25 --seed 3 \
+  --out "$tmp/same.json" >/dev/null 2>&1 || { echo "FAIL: exploit"; exit 1; }
+/usr/bin/python3 - "$tmp/same.json" <<'PY' || exit 1
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["iteration"] == 4, j
+assert abs(j["exploitability"] - j["logged_exploitability"]) < 1e-6, j
+print("ok: exploit reproduces the logged exploitability with the run's own seed")
+PY
