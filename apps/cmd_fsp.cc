@@ -37,6 +37,19 @@ namespace {
 
 using trainers::Role;
 
+void read_field(io::YamlMap& m, const char* key, std::string& v) { v = m.string(key, v); }
+void read_field(io::YamlMap& m, const char* key, double& v) { v = m.number(key, v); }
+void read_field(io::YamlMap& m, const char* key, bool& v) { v = m.boolean(key, v); }
+void read_field(io::YamlMap& m, const char* key, int& v) {
+  v = static_cast<int>(m.integer(key, v));
+}
+void read_field(io::YamlMap& m, const char* key, int64_t& v) { v = m.integer(key, v); }
+void read_field(io::YamlMap& m, const char* key, uint64_t& v) {
+  const int64_t read = m.integer(key, static_cast<int64_t>(v));
+  if (read < 0) throw UserError("'" + m.key_path(key) + "' must be >= 0");
+  v = static_cast<uint64_t>(read);
+}
+
 // Every setting of a run. Written to RUN/config.yaml and read back by --resume.
 struct FspConfig {
   std::string scenario;  // path as given
@@ -57,50 +70,45 @@ struct FspConfig {
   bool parallel_brs = true;
   int plot_samples = 12;
 
+  // The one list of fields: to_yaml() and from_yaml() both walk it, so the file written
+  // and the file read can never drift apart.
+  // Self is FspConfig or const FspConfig.
+  template <typename Self, typename Visitor>
+  static void visit(Self& c, Visitor&& v) {
+    v("scenario", c.scenario);
+    v("init", c.init);
+    v("iterations", c.iterations);
+    v("br", c.br);
+    v("seed", c.seed);
+    v("averaging", c.averaging);
+    v("epochs", c.epochs);
+    v("lr", c.lr);
+    v("restarts", c.restarts);
+    v("warm_start", c.warm_start);
+    v("train_semantics", c.train_semantics);
+    v("temperature", c.temperature);
+    v("opponent_samples", c.opponent_samples);
+    v("hidden", c.hidden);
+    v("dtype", c.dtype);
+    v("parallel_brs", c.parallel_brs);
+    v("plot_samples", c.plot_samples);
+  }
+
   std::string to_yaml() const {
     YAML::Emitter e;
     e << YAML::BeginMap;
-    e << YAML::Key << "scenario" << YAML::Value << scenario;
-    e << YAML::Key << "init" << YAML::Value << init;
-    e << YAML::Key << "iterations" << YAML::Value << iterations;
-    e << YAML::Key << "br" << YAML::Value << br;
-    e << YAML::Key << "seed" << YAML::Value << seed;
-    e << YAML::Key << "averaging" << YAML::Value << averaging;
-    e << YAML::Key << "epochs" << YAML::Value << epochs;
-    e << YAML::Key << "lr" << YAML::Value << lr;
-    e << YAML::Key << "restarts" << YAML::Value << restarts;
-    e << YAML::Key << "warm_start" << YAML::Value << warm_start;
-    e << YAML::Key << "train_semantics" << YAML::Value << train_semantics;
-    e << YAML::Key << "temperature" << YAML::Value << temperature;
-    e << YAML::Key << "opponent_samples" << YAML::Value << opponent_samples;
-    e << YAML::Key << "hidden" << YAML::Value << hidden;
-    e << YAML::Key << "dtype" << YAML::Value << dtype;
-    e << YAML::Key << "parallel_brs" << YAML::Value << parallel_brs;
-    e << YAML::Key << "plot_samples" << YAML::Value << plot_samples;
+    visit(*this, [&e](const char* key, const auto& value) {
+      e << YAML::Key << key << YAML::Value << value;
+    });
     e << YAML::EndMap;
     return std::string(e.c_str()) + "\n";
   }
 
+  // Every key is read strictly (YamlMap); a missing key keeps its default.
   static FspConfig from_yaml(const std::string& text, const std::string& source) {
     io::YamlMap m(io::parse_yaml(text, source), "");
     FspConfig c;
-    c.scenario = m.string("scenario");
-    c.init = m.integer("init");
-    c.iterations = static_cast<int>(m.integer("iterations"));
-    c.br = m.string("br");
-    c.seed = static_cast<uint64_t>(m.integer("seed"));
-    c.averaging = m.string("averaging");
-    c.epochs = static_cast<int>(m.integer("epochs"));
-    c.lr = m.number("lr");
-    c.restarts = static_cast<int>(m.integer("restarts"));
-    c.warm_start = m.boolean("warm_start", false);
-    c.train_semantics = m.string("train_semantics");
-    c.temperature = m.number("temperature");
-    c.opponent_samples = m.integer("opponent_samples");
-    c.hidden = m.integer("hidden");
-    c.dtype = m.string("dtype");
-    c.parallel_brs = m.boolean("parallel_brs", true);
-    c.plot_samples = static_cast<int>(m.integer("plot_samples", 12));
+    visit(c, [&m](const char* key, auto& value) { read_field(m, key, value); });
     m.finish();
     return c;
   }
@@ -251,16 +259,20 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const char* axes[] = {"x", "y", "z"};
   for (size_t i = 0; i < pos.size(); ++i) out << "," << axes[i];
   out << "\n";
+  // One copy to host; the loops below read plain accessors, not a tensor op per value.
   const at::Tensor ego_traj = r.ego_traj.to(at::kDouble).contiguous();
   const at::Tensor opp_traj = r.opp_traj.to(at::kDouble).contiguous();
   const at::Tensor rho = r.robustness.rho.to(at::kDouble).contiguous();
+  const auto ego_acc = ego_traj.accessor<double, 3>(), opp_acc = opp_traj.accessor<double, 3>();
+  const auto rho_acc = rho.accessor<double, 1>();
+  const auto ego_comp = ego_rows.accessor<int64_t, 1>(), opp_comp = opp_rows.accessor<int64_t, 1>();
   for (int64_t b = 0; b < n; ++b) {
     for (int64_t t = 0; t < scenario.horizon; ++t) {
       for (int p = 0; p < 2; ++p) {
-        const at::Tensor& traj = p == 0 ? ego_traj : opp_traj;
-        out << b << "," << ego_rows[b].item<int64_t>() << "," << opp_rows[b].item<int64_t>() << ","
-            << rho[b].item<double>() << "," << t << "," << (p == 0 ? "ego" : "opp");
-        for (int64_t i : pos) out << "," << traj[b][t][i].item<double>();
+        const auto& traj = p == 0 ? ego_acc : opp_acc;
+        out << b << "," << ego_comp[b] << "," << opp_comp[b] << "," << rho_acc[b] << "," << t << ","
+            << (p == 0 ? "ego" : "opp");
+        for (int64_t i : pos) out << "," << traj[b][t][i];
         out << "\n";
       }
     }
