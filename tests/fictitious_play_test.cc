@@ -43,10 +43,14 @@ class MatrixGame final : public FspProblem {
   std::vector<int> ego_, opp_;
 };
 
-TEST(FictitiousPlay, RockPaperScissorsConvergesToUniform) {
+Eigen::MatrixXd rock_paper_scissors() {
   Eigen::MatrixXd rps(3, 3);
   rps << 0, -1, 1, 1, 0, -1, -1, 1, 0;
-  MatrixGame game(rps);
+  return rps;
+}
+
+TEST(FictitiousPlay, RockPaperScissorsConvergesToUniform) {
+  MatrixGame game(rock_paper_scissors());
   FspOptions options;
   options.iterations = 2000;
   const FspState state = run_fictitious_play(game, options, FspState{});
@@ -99,8 +103,7 @@ TEST(FictitiousPlay, AveragingRules) {
 }
 
 TEST(FictitiousPlay, ResumingFromAStateContinuesTheSameCurve) {
-  Eigen::MatrixXd rps(3, 3);
-  rps << 0, -1, 1, 1, 0, -1, -1, 1, 0;
+  const Eigen::MatrixXd rps = rock_paper_scissors();
   MatrixGame full(rps);
   FspOptions options;
   options.iterations = 30;
