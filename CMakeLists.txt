@@ -97,3 +97,8 @@ endif()
 if(STLGAME_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
+# libFuzzer targets (clang only, a build folder of their own): tests/fuzz/CMakeLists.txt.
+option(STLGAME_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang++)" OFF)
+if(STLGAME_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

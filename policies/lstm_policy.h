@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "policies/actor.h"
+
 namespace stlgame::policies {
 
 struct LstmShape {
@@ -53,7 +55,7 @@ struct LstmStack {
 };
 
 // The per-episode state of a batch of rows, each row playing one component of a stack.
-class LstmEpisode {
+class LstmEpisode final : public Actor {
  public:
   // rows [B] (long): the component each row plays. Undefined means a regular layout:
   // contiguous blocks (rows [c * B/K, (c + 1) * B/K) play component c; with K = 1 every
@@ -63,7 +65,7 @@ class LstmEpisode {
               const at::Tensor& action_low, const at::Tensor& action_high,
               const at::Tensor& obs_scale);
   // obs [B, obs_dim] -> action [B, m]; advances (h, c).
-  at::Tensor act(const at::Tensor& obs);
+  at::Tensor act(const at::Tensor& obs) override;
 
  private:
   at::Tensor linear(const at::Tensor& x, const at::Tensor& w, const at::Tensor& b) const;

@@ -6,19 +6,36 @@
 
 namespace stlgame::trainers {
 
-RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
-                      const PlayerBatch& ego, const PlayerBatch& opp,
-                      const stl::RobustnessOptions& semantics, at::TensorOptions options) {
-  const envs::Game& game = *scenario.game;
+ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions options) {
   auto vec = [&](const std::vector<double>& v) {
     return at::tensor(at::ArrayRef<double>(v), at::kDouble).to(options);
   };
-  const at::Tensor low = vec(scenario.action_low), high = vec(scenario.action_high);
   const at::Tensor own_scale = vec(scenario.observation_scale);
-  const at::Tensor obs_scale = at::cat({own_scale, own_scale});  // [2n]
-  policies::LstmEpisode ego_policy(*ego.stack, ego.rows, ego.tiled, batch, low, high, obs_scale);
-  policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, low, high, obs_scale);
+  return {vec(scenario.action_low), vec(scenario.action_high), at::cat({own_scale, own_scale})};
+}
 
+RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
+                      const PlayerBatch& ego, const PlayerBatch& opp,
+                      const stl::RobustnessOptions& semantics, at::TensorOptions options) {
+  const ActionSpace space = action_space(scenario, options);
+  policies::LstmEpisode ego_policy(*ego.stack, ego.rows, ego.tiled, batch, space.low, space.high,
+                                   space.obs_scale);
+  policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, space.low, space.high,
+                                   space.obs_scale);
+  return rollout(scenario, init, batch, ego_policy, opp_policy, semantics, options);
+}
+
+at::Tensor ego_observation(const at::Tensor& s_ego, const at::Tensor& s_opp) {
+  return at::cat({s_ego, s_opp}, 1);
+}
+at::Tensor opp_observation(const at::Tensor& s_ego, const at::Tensor& s_opp) {
+  return at::cat({s_opp, s_ego}, 1);
+}
+
+RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
+                      policies::Actor& ego_policy, policies::Actor& opp_policy,
+                      const stl::RobustnessOptions& semantics, at::TensorOptions options) {
+  const envs::Game& game = *scenario.game;
   auto [s_ego, s_opp] = scenario.initial_states(init, batch, options);  // [B, n] each
   const int64_t steps = scenario.horizon - 1;
   std::vector<at::Tensor> ego_states{s_ego}, opp_states{s_opp}, ego_actions, opp_actions;
@@ -27,8 +44,8 @@ RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batc
   for (int64_t t = 0; t < steps; ++t) {
     // Both act on the same joint state; the opponent's forward stays in the graph, so the
     // ego's gradient flows through the opponent's reaction (and vice versa).
-    const at::Tensor a_ego = ego_policy.act(at::cat({s_ego, s_opp}, 1));
-    const at::Tensor a_opp = opp_policy.act(at::cat({s_opp, s_ego}, 1));
+    const at::Tensor a_ego = ego_policy.act(ego_observation(s_ego, s_opp));
+    const at::Tensor a_opp = opp_policy.act(opp_observation(s_ego, s_opp));
     std::tie(s_ego, s_opp) = game.step(s_ego, s_opp, a_ego, a_opp);
     ego_states.push_back(s_ego);
     opp_states.push_back(s_opp);

@@ -20,6 +20,12 @@ struct PlayerBatch {
   bool tiled = false;  // with rows undefined: row i plays component i % K
 };
 
+// Both players' action bounds [m] and observation scale [2n] as tensors.
+struct ActionSpace {
+  at::Tensor low, high, obs_scale;
+};
+ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions options);
+
 struct RolloutResult {
   at::Tensor ego_traj, opp_traj;        // [B, T, n], T = scenario horizon, s_0 included
   at::Tensor ego_actions, opp_actions;  // [B, T - 1, m]
@@ -30,6 +36,17 @@ struct RolloutResult {
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       const PlayerBatch& ego, const PlayerBatch& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options);
+
+// The same rollout with any two actors (fresh for this episode batch): PPO's sampling
+// actor, TorchScript policies, noisy opponents. The PlayerBatch form builds LstmEpisodes
+// from the stacks and calls this.
+RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
+                      policies::Actor& ego, policies::Actor& opp,
+                      const stl::RobustnessOptions& semantics, at::TensorOptions options);
+
+// The observations rollout() feeds each player: [own state, other's state] (unscaled).
+at::Tensor ego_observation(const at::Tensor& s_ego, const at::Tensor& s_opp);
+at::Tensor opp_observation(const at::Tensor& s_ego, const at::Tensor& s_opp);
 
 // Robustness of the scenario's spec on an existing rollout, under other semantics.
 stl::Robustness spec_robustness(const envs::Scenario& scenario, const RolloutResult& result,
