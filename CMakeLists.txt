@@ -69,7 +69,11 @@ add_library(stlgame_envs
 target_link_libraries(stlgame_envs PUBLIC stlgame_core)
 stlgame_use_pch(stlgame_envs)
 
-add_library(stlgame_policies policies/lstm_policy.cc)
+add_library(stlgame_policies
+  policies/lstm_policy.cc
+  policies/torchscript_policy.cc
+  policies/actor_wrappers.cc
+)
 target_link_libraries(stlgame_policies PUBLIC stlgame_envs)
 stlgame_use_pch(stlgame_policies)
 
@@ -78,6 +82,7 @@ add_library(stlgame_trainers
   trainers/fictitious_play.cc
   trainers/gradient_best_response.cc
   trainers/stl_fsp.cc
+  trainers/ppo_best_response.cc
 )
 target_link_libraries(stlgame_trainers PUBLIC stlgame_policies)
 stlgame_use_pch(stlgame_trainers)
@@ -85,7 +90,8 @@ target_include_directories(stlgame_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stlgame_core PUBLIC ${STLGAME_DEPS})
 stlgame_use_pch(stlgame_core)
 
-add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc)
+add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc
+  apps/run_folder.cc apps/cmd_export.cc apps/cmd_eval.cc)
 target_link_libraries(stlgame PRIVATE stlgame_trainers CLI11::CLI11)
 target_compile_definitions(stlgame PRIVATE STLGAME_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 stlgame_use_pch(stlgame)

@@ -29,6 +29,7 @@
 #include "stlgame/io/csv.h"
 #include "stlgame/io/yaml_config.h"
 #include "trainers/best_response.h"
+#include "trainers/ppo.h"
 #include "trainers/rollout.h"
 #include "trainers/stl_fsp.h"
 
@@ -69,6 +70,22 @@ struct FspConfig {
   std::string dtype = "float32";
   bool parallel_brs = true;
   int plot_samples = 12;
+  // --br ppo (docs/ppo.md). The budget matches the gradient BR's (--epochs, --restarts,
+  // --opponent-samples) unless ppo_episodes > 0 fixes it.
+  int64_t ppo_episodes = 0;
+  int64_t ppo_episodes_per_update = 32;
+  int ppo_update_epochs = 10;
+  int ppo_minibatches = 4;
+  double ppo_lr = 3e-4;
+  bool ppo_anneal_lr = true;
+  double ppo_gamma = 0.99;
+  double ppo_gae_lambda = 0.95;
+  double ppo_clip = 0.2;
+  double ppo_ent_coef = 0.0;
+  double ppo_vf_coef = 0.5;
+  double ppo_max_grad_norm = 0.5;
+  double ppo_target_kl = 0.0;
+  double ppo_init_log_std = 0.0;
 
   // The one list of fields: to_yaml() and from_yaml() both walk it, so the file written
   // and the file read can never drift apart.
@@ -92,6 +109,20 @@ struct FspConfig {
     v("dtype", c.dtype);
     v("parallel_brs", c.parallel_brs);
     v("plot_samples", c.plot_samples);
+    v("ppo_episodes", c.ppo_episodes);
+    v("ppo_episodes_per_update", c.ppo_episodes_per_update);
+    v("ppo_update_epochs", c.ppo_update_epochs);
+    v("ppo_minibatches", c.ppo_minibatches);
+    v("ppo_lr", c.ppo_lr);
+    v("ppo_anneal_lr", c.ppo_anneal_lr);
+    v("ppo_gamma", c.ppo_gamma);
+    v("ppo_gae_lambda", c.ppo_gae_lambda);
+    v("ppo_clip", c.ppo_clip);
+    v("ppo_ent_coef", c.ppo_ent_coef);
+    v("ppo_vf_coef", c.ppo_vf_coef);
+    v("ppo_max_grad_norm", c.ppo_max_grad_norm);
+    v("ppo_target_kl", c.ppo_target_kl);
+    v("ppo_init_log_std", c.ppo_init_log_std);
   }
 
   std::string to_yaml() const {
@@ -116,8 +147,8 @@ struct FspConfig {
   // Refuses bad settings before any work starts; each message names the flag.
   void validate() const {
     if (iterations < 1) throw UserError("--iterations must be >= 1");
-    if (br != "grad") {
-      throw UserError("--br '" + br + "' is not available (implemented: grad; PPO is issue 4)");
+    if (br != "grad" && br != "ppo") {
+      throw UserError("--br must be grad or ppo, got '" + br + "'");
     }
     trainers::parse_averaging_rule(averaging);
     if (epochs < 1) throw UserError("--epochs must be >= 1");
@@ -133,6 +164,24 @@ struct FspConfig {
       throw UserError("--dtype must be float32 or float64, got '" + dtype + "'");
     }
     if (plot_samples < 0) throw UserError("--plot-samples must be >= 0");
+    auto positive = [](double x) { return x > 0 && std::isfinite(x); };
+    auto unit = [](double x) { return x >= 0 && x <= 1; };
+    auto non_negative = [](double x) { return x >= 0 && std::isfinite(x); };
+    if (ppo_episodes < 0) throw UserError("--ppo-episodes must be >= 0");
+    if (ppo_episodes_per_update < 1) throw UserError("--ppo-episodes-per-update must be >= 1");
+    if (ppo_update_epochs < 1) throw UserError("--ppo-update-epochs must be >= 1");
+    if (ppo_minibatches < 1 || ppo_minibatches > ppo_episodes_per_update) {
+      throw UserError("--ppo-minibatches must be in [1, --ppo-episodes-per-update]");
+    }
+    if (!positive(ppo_lr)) throw UserError("--ppo-lr must be > 0");
+    if (!unit(ppo_gamma)) throw UserError("--ppo-gamma must be in [0, 1]");
+    if (!unit(ppo_gae_lambda)) throw UserError("--ppo-gae-lambda must be in [0, 1]");
+    if (!positive(ppo_clip)) throw UserError("--ppo-clip must be > 0");
+    if (!non_negative(ppo_ent_coef)) throw UserError("--ppo-ent-coef must be >= 0");
+    if (!non_negative(ppo_vf_coef)) throw UserError("--ppo-vf-coef must be >= 0");
+    if (!positive(ppo_max_grad_norm)) throw UserError("--ppo-max-grad-norm must be > 0");
+    if (!non_negative(ppo_target_kl)) throw UserError("--ppo-target-kl must be >= 0");
+    if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
   }
 };
 
@@ -315,7 +364,7 @@ void make_plots(const std::string& dir) {
 // Progress: a live line on a terminal, plain log lines otherwise.
 class Progress {
  public:
-  Progress(int iterations, int epochs) : iterations_(iterations), epochs_(epochs) {
+  explicit Progress(int iterations) : iterations_(iterations) {
     live_ = ::isatty(STDERR_FILENO) != 0;
     start_ = std::chrono::steady_clock::now();
   }
@@ -329,12 +378,12 @@ class Progress {
     slot = p;
     if (live_) {
       std::fprintf(stderr,
-                   "\r[fsp] iteration %d/%d  BR ego epoch %d/%d best %.4f  BR opp epoch "
+                   "\r[fsp] iteration %d/%d  BR ego step %d/%d best %.4f  BR opp step "
                    "%d/%d best %.4f   ",
-                   iteration_ + 1, iterations_, ego_.epoch, epochs_, ego_.best_value, opp_.epoch,
-                   epochs_, opp_.best_value);
+                   iteration_ + 1, iterations_, ego_.epoch, ego_.epochs, ego_.best_value,
+                   opp_.epoch, opp_.epochs, opp_.best_value);
     } else if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
-      std::fprintf(stderr, "[fsp] iteration %d/%d BR %s epoch %d/%d best %.4f\n", iteration_ + 1,
+      std::fprintf(stderr, "[fsp] iteration %d/%d BR %s step %d/%d best %.4f\n", iteration_ + 1,
                    iterations_, trainers::to_string(p.role).c_str(), p.epoch, p.epochs,
                    p.best_value);
     }
@@ -352,7 +401,7 @@ class Progress {
   }
 
  private:
-  int iterations_, epochs_;
+  int iterations_;
   bool live_ = false;
   int iteration_ = 0;
   trainers::BrProgress ego_, opp_;
@@ -372,6 +421,57 @@ trainers::GradientBrOptions br_options(const FspConfig& config) {
   br.hidden = config.hidden;
   br.dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
   return br;
+}
+
+// The PPO options a run was trained with; its budget matches the gradient BR's.
+trainers::PpoOptions ppo_options(const FspConfig& config) {
+  trainers::PpoOptions p;
+  trainers::match_gradient_budget(p, br_options(config));
+  if (config.ppo_episodes > 0) p.total_episodes = config.ppo_episodes;
+  p.episodes_per_update = config.ppo_episodes_per_update;
+  p.update_epochs = config.ppo_update_epochs;
+  p.minibatches = config.ppo_minibatches;
+  p.lr = config.ppo_lr;
+  p.anneal_lr = config.ppo_anneal_lr;
+  p.gamma = config.ppo_gamma;
+  p.gae_lambda = config.ppo_gae_lambda;
+  p.clip = config.ppo_clip;
+  p.ent_coef = config.ppo_ent_coef;
+  p.vf_coef = config.ppo_vf_coef;
+  p.max_grad_norm = config.ppo_max_grad_norm;
+  p.target_kl = config.ppo_target_kl;
+  p.init_log_std = config.ppo_init_log_std;
+  p.hidden = config.hidden;
+  p.dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
+  return p;
+}
+
+std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config) {
+  if (config.br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options(config));
+  return std::make_unique<trainers::GradientBestResponse>(br_options(config));
+}
+
+// RUN/training/<role>_<k>.csv: the training log of the BR added at population slot k
+// (per epoch for grad, per update for PPO): the best value so far and any diagnostics.
+void write_training_log(const std::string& dir, const trainers::BestResponse& br, Role role,
+                        size_t index) {
+  std::ostringstream out;
+  out << "step,best_value,simulated_steps";
+  for (const auto& [name, values] : br.diagnostics) out << "," << name;
+  out << "\n";
+  char cell[64];
+  for (size_t i = 0; i < br.curve.size(); ++i) {
+    std::snprintf(cell, sizeof cell, "%zu,%.9g,%lld", i, br.curve[i],
+                  static_cast<long long>(br.simulated_steps));
+    out << cell;
+    for (const auto& [name, values] : br.diagnostics) {
+      std::snprintf(cell, sizeof cell, ",%.9g", i < values.size() ? values[i] : NAN);
+      out << cell;
+    }
+    out << "\n";
+  }
+  const std::string path = trainers::StlFspProblem::policy_path(dir + "/training", role, index);
+  io::write_file_atomic(path.substr(0, path.size() - 3) + ".csv", out.str());
 }
 
 void run_fsp(FspArgs args) {
@@ -398,6 +498,7 @@ void run_fsp(FspArgs args) {
 
   make_dir(dir);
   make_dir(dir + "/policies");
+  make_dir(dir + "/training");
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
   if (resuming && exists(dir + "/state.json")) state = read_state(dir);
@@ -406,14 +507,13 @@ void run_fsp(FspArgs args) {
   // config.yaml last: its presence marks a folder that --resume can continue.
   io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
 
-  const trainers::GradientBrOptions br = br_options(config);
-  const trainers::GradientBestResponse oracle(br);
+  const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
 
-  Progress progress(config.iterations, config.epochs);
+  Progress progress(config.iterations);
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
                                       dtype};
   trainers::StlFspProblem problem(
-      scenario, oracle, fsp_options, dir + "/policies",
+      scenario, *oracle, fsp_options, dir + "/policies",
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
   if (resuming) {
     problem.load_populations(state.ego_weights.size());
@@ -427,6 +527,10 @@ void run_fsp(FspArgs args) {
   state = trainers::run_fictitious_play(
       problem, options, state,
       [&](const trainers::IterationSummary& s, const trainers::FspState& st) {
+        for (Role role : {Role::kEgo, Role::kOpp}) {
+          write_training_log(dir, problem.last_best_response(role), role,
+                             static_cast<size_t>(s.iteration) + 1);
+        }
         write_state(dir, st);
         write_exploitability_csv(dir, st);
         ++done;
@@ -492,7 +596,7 @@ void run_exploit(const ExploitArgs& args) {
   trainers::StlFspProblem problem(scenario, oracle,
                                   {config.init, args.seed, true, config.hidden, br.dtype}, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
-  Progress progress(1, br.epochs);
+  Progress progress(1);
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
                "[exploit] training fresh BRs (%d restarts x %d epochs) against the "
@@ -548,7 +652,8 @@ void register_fsp_command(CLI::App& app) {
   CLI::Option* iterations =
       cmd->add_option("--iterations", c.iterations, "FSP iterations (with --resume: extend to)")
           ->capture_default_str();
-  cmd->add_option("--br", c.br, "best-response trainer: grad")->capture_default_str();
+  cmd->add_option("--br", c.br, "best-response trainer: grad | ppo (docs/ppo.md)")
+      ->capture_default_str();
   cmd->add_option("--seed", c.seed, "random seed")->capture_default_str();
   cmd->add_option("--out", args->out, "new run folder");
   cmd->add_option("--resume", args->resume, "continue the run in this folder");
@@ -573,6 +678,38 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--plot-samples", c.plot_samples, "trajectories sampled for the plot")
       ->capture_default_str();
   cmd->add_flag("!--no-plots", args->plots, "skip the PNG plots");
+  // --br ppo. Its simulation budget per BR matches --br grad with the same flags.
+  const char* ppo = "PPO (--br ppo)";
+  cmd->add_option("--ppo-episodes", c.ppo_episodes,
+                  "episodes per PPO BR; 0: the gradient BR's budget, (epochs+1) x restarts per "
+                  "opponent component")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-episodes-per-update", c.ppo_episodes_per_update,
+                  "rollout size, per opponent component")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-update-epochs", c.ppo_update_epochs, "passes over each rollout")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-minibatches", c.ppo_minibatches, "minibatches of whole episodes")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-lr", c.ppo_lr, "Adam learning rate (eps 1e-5)")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-anneal-lr", c.ppo_anneal_lr, "linear lr annealing (true|false)")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-gamma", c.ppo_gamma, "discount")->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-gae-lambda", c.ppo_gae_lambda, "GAE lambda")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-clip", c.ppo_clip, "surrogate and value clipping")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-ent-coef", c.ppo_ent_coef, "entropy coefficient")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-vf-coef", c.ppo_vf_coef, "value-loss coefficient")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-max-grad-norm", c.ppo_max_grad_norm, "gradient-norm clipping")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-target-kl", c.ppo_target_kl, "early stop of an update (0: off)")
+      ->capture_default_str()->group(ppo);
+  cmd->add_option("--ppo-init-log-std", c.ppo_init_log_std, "initial log-std of the Gaussian")
+      ->capture_default_str()->group(ppo);
   cmd->callback([args, iterations]() {
     args->iterations_given = iterations->count() > 0;
     if (args->resume.empty() && args->config.scenario.empty()) {

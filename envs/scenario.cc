@@ -91,7 +91,7 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
   if (regions && !regions.IsMap()) throw UserError("'regions' must be a mapping of name: region");
   if (regions) {
     for (const auto& kv : regions)
-      s.regions.push_back(read_region(kv.first.as<std::string>(), kv.second));
+      s.regions.push_back(read_region(io::scalar_key(kv.first, "regions"), kv.second));
   }
 
   const YAML::Node inits = m.node("initial_conditions");

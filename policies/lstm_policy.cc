@@ -154,12 +154,111 @@ at::Tensor LstmEpisode::linear(const at::Tensor& x, const at::Tensor& w,
   return x;
 }
 
-at::Tensor LstmEpisode::act(const at::Tensor& obs) {
+at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
   const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);  // [B, in]
   const auto g = linear(z, w_, b_).chunk(4, 1);             // gates [B, 4H]
   c_ = at::sigmoid(g[1]) * c_ + at::sigmoid(g[0]) * at::tanh(g[2]);
   h_ = at::sigmoid(g[3]) * at::tanh(c_);
-  return mid_ + half_ * at::tanh(linear(h_, hw_, hb_));  // [B, m]
+  return linear(h_, hw_, hb_);  // [B, m]
+}
+
+// ---------------------------------------------------------------------------------
+// The Gaussian variant.
+
+namespace {
+
+// A [rows, cols] matrix with orthonormal rows or columns (whichever are fewer), times
+// gain: QR of a Gaussian matrix with the sign fix of Saxe et al., as torch.nn.init does,
+// but drawn from `gen` so that a BR's seed fixes its initialisation.
+at::Tensor orthogonal_matrix(int64_t rows, int64_t cols, double gain, at::Generator& gen) {
+  const bool tall = rows >= cols;
+  at::Tensor a = at::empty({tall ? rows : cols, tall ? cols : rows}, at::kDouble);
+  a.normal_(0.0, 1.0, gen);
+  auto [q, r] = at::linalg_qr(a);
+  q = q * at::sign(r.diagonal());
+  return (tall ? q : q.t()).contiguous() * gain;
+}
+
+}  // namespace
+
+void GaussianLstmPolicy::set_requires_grad(bool on) {
+  lstm.set_requires_grad(on);
+  for (at::Tensor* t : {&log_std, &value_w, &value_b}) t->requires_grad_(on);
+}
+
+GaussianLstmPolicy GaussianLstmPolicy::orthogonal(const LstmShape& shape, at::Generator& gen,
+                                                  at::TensorOptions options, double lstm_gain,
+                                                  double actor_gain, double critic_gain,
+                                                  double init_log_std) {
+  const int64_t h = shape.hidden, m = shape.action_dim;
+  GaussianLstmPolicy p;
+  const at::Tensor w_ih = orthogonal_matrix(4 * h, shape.obs_dim, lstm_gain, gen);
+  const at::Tensor w_hh = orthogonal_matrix(4 * h, h, lstm_gain, gen);
+  p.lstm.w = at::cat({w_ih, w_hh}, 1).unsqueeze(0).to(options);
+  p.lstm.b = at::zeros({1, 4 * h}, options);
+  p.lstm.head_w = orthogonal_matrix(m, h, actor_gain, gen).unsqueeze(0).to(options);
+  p.lstm.head_b = at::zeros({1, m}, options);
+  p.log_std = at::full({m}, init_log_std, options);
+  p.value_w = orthogonal_matrix(1, h, critic_gain, gen).to(options);
+  p.value_b = at::zeros({1}, options);
+  return p;
+}
+
+at::Tensor squashed_gaussian_log_prob(const at::Tensor& u, const at::Tensor& mu,
+                                      const at::Tensor& log_std, const at::Tensor& half) {
+  constexpr double kHalfLog2Pi = 0.91893853320467274178;
+  const at::Tensor z = (u - mu) * at::exp(-log_std);
+  const at::Tensor gaussian = -0.5 * z * z - log_std - kHalfLog2Pi;
+  // log(d a / d u) = log(half) + log(1 - tanh(u)^2), and
+  // log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2 u)), stable for large |u|.
+  const at::Tensor log_jacobian =
+      at::log(half) + 2.0 * (std::log(2.0) - u - at::softplus(-2.0 * u));
+  return (gaussian - log_jacobian).sum(-1);
+}
+
+GaussianLstmEpisode::GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch,
+                                         const at::Tensor& action_low,
+                                         const at::Tensor& action_high,
+                                         const at::Tensor& obs_scale, at::Generator gen)
+    : policy_(policy),
+      mean_(policy.lstm, at::Tensor(), false, batch, action_low, action_high, obs_scale),
+      gen_(std::move(gen)) {}
+
+at::Tensor GaussianLstmEpisode::act(const at::Tensor& obs) {
+  at::NoGradGuard no_grad;
+  const at::Tensor mu = mean_.pre_squash(obs);
+  at::Tensor eps = at::empty(mu.sizes(), mu.options());
+  eps.normal_(0.0, 1.0, gen_);
+  const at::Tensor u = mu + at::exp(policy_.log_std) * eps;
+  obs_.push_back(obs);
+  u_.push_back(u);
+  log_prob_.push_back(squashed_gaussian_log_prob(u, mu, policy_.log_std, mean_.half_range()));
+  value_.push_back(at::addmm(policy_.value_b, mean_.hidden(), policy_.value_w.t()).squeeze(1));
+  return mean_.squash(u);
+}
+
+at::Tensor GaussianLstmEpisode::observations() const { return at::stack(obs_, 1); }
+at::Tensor GaussianLstmEpisode::samples() const { return at::stack(u_, 1); }
+at::Tensor GaussianLstmEpisode::log_probs() const { return at::stack(log_prob_, 1); }
+at::Tensor GaussianLstmEpisode::values() const { return at::stack(value_, 1); }
+
+GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at::Tensor& obs,
+                                     const at::Tensor& u, const at::Tensor& action_low,
+                                     const at::Tensor& action_high, const at::Tensor& obs_scale) {
+  const int64_t batch = obs.size(0), steps = obs.size(1);
+  LstmEpisode episode(policy.lstm, at::Tensor(), false, batch, action_low, action_high, obs_scale);
+  std::vector<at::Tensor> mu, hidden;
+  for (int64_t t = 0; t < steps; ++t) {
+    mu.push_back(episode.pre_squash(obs.select(1, t)));
+    hidden.push_back(episode.hidden());
+  }
+  const at::Tensor mus = at::stack(mu, 1);  // [B, T, m]
+  GaussianEvaluation e;
+  e.log_prob = squashed_gaussian_log_prob(u, mus, policy.log_std, episode.half_range());
+  e.value = at::matmul(at::stack(hidden, 1), policy.value_w.t()).squeeze(-1) + policy.value_b;
+  constexpr double kHalfLog2PiE = 1.41893853320467274178;  // 0.5 + 0.5 log(2 pi)
+  e.entropy = (policy.log_std + kHalfLog2PiE).sum();
+  return e;
 }
 
 }  // namespace stlgame::policies

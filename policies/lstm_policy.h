@@ -65,7 +65,13 @@ class LstmEpisode final : public Actor {
               const at::Tensor& action_low, const at::Tensor& action_high,
               const at::Tensor& obs_scale);
   // obs [B, obs_dim] -> action [B, m]; advances (h, c).
-  at::Tensor act(const at::Tensor& obs) override;
+  at::Tensor act(const at::Tensor& obs) override { return squash(pre_squash(obs)); }
+  // The head's output before the bounds, [B, m]; advances (h, c).
+  at::Tensor pre_squash(const at::Tensor& obs);
+  // mid + half_range * tanh(u): the action for a pre-squash value u.
+  at::Tensor squash(const at::Tensor& u) const { return mid_ + half_ * u.tanh(); }
+  const at::Tensor& hidden() const { return h_; }  // [B, H], after the last step
+  const at::Tensor& half_range() const { return half_; }
 
  private:
   at::Tensor linear(const at::Tensor& x, const at::Tensor& w, const at::Tensor& b) const;
@@ -78,6 +84,68 @@ class LstmEpisode final : public Actor {
   at::Tensor h_, c_;  // [B, H]
   at::Tensor mid_, half_, inv_scale_;
 };
+
+// The Gaussian variant, PPO's actor-critic. The same LSTM and head as the deterministic
+// policy give the mean mu of a pre-squash Gaussian u ~ N(mu, exp(log_std)) with a
+// state-independent log_std; the action is mid + half_range * tanh(u), so it stays within
+// the bounds, and a critic head reads the same hidden state. Setting u = mu gives `lstm`,
+// an ordinary deterministic LstmStack: that is what a PPO best response hands to FSP.
+struct GaussianLstmPolicy {
+  LstmStack lstm;      // one component: the shared LSTM and the actor (mean) head
+  at::Tensor log_std;  // [m]
+  at::Tensor value_w;  // [1, H]
+  at::Tensor value_b;  // [1]
+
+  std::vector<at::Tensor> parameters() const {
+    return {lstm.w, lstm.b, lstm.head_w, lstm.head_b, log_std, value_w, value_b};
+  }
+  void set_requires_grad(bool on);
+
+  // Orthogonal init (CleanRL): the LSTM's input and recurrent matrices with `lstm_gain`,
+  // the actor head with `actor_gain`, the critic head with `critic_gain`, biases 0.
+  static GaussianLstmPolicy orthogonal(const LstmShape& shape, at::Generator& gen,
+                                       at::TensorOptions options, double lstm_gain,
+                                       double actor_gain, double critic_gain,
+                                       double init_log_std);
+};
+
+// log N(u; mu, std) summed over the action, minus the log-Jacobian of the squash
+// a = mid + half * tanh(u), so that it is the log-density of the action a itself.
+// u, mu: [..., m]; log_std, half: [m]. Returns [...].
+at::Tensor squashed_gaussian_log_prob(const at::Tensor& u, const at::Tensor& mu,
+                                      const at::Tensor& log_std, const at::Tensor& half);
+
+// Samples u ~ N(mu, std) each step and records what PPO needs; no autograd graph.
+class GaussianLstmEpisode final : public Actor {
+ public:
+  GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch,
+                      const at::Tensor& action_low, const at::Tensor& action_high,
+                      const at::Tensor& obs_scale, at::Generator gen);
+  at::Tensor act(const at::Tensor& obs) override;
+
+  // Per step, stacked to [B, T, ...]: observations [B, T, obs_dim], pre-squash samples
+  // [B, T, m], their log-probabilities [B, T] and the critic's values [B, T].
+  at::Tensor observations() const;
+  at::Tensor samples() const;
+  at::Tensor log_probs() const;
+  at::Tensor values() const;
+
+ private:
+  const GaussianLstmPolicy& policy_;
+  LstmEpisode mean_;
+  at::Generator gen_;
+  std::vector<at::Tensor> obs_, u_, log_prob_, value_;
+};
+
+// Re-runs the actor-critic over whole episodes from the zero state (differentiably):
+// obs [B, T, obs_dim] and pre-squash actions u [B, T, m] give log-probabilities [B, T],
+// values [B, T] and the Gaussian's entropy (state-independent, a scalar).
+struct GaussianEvaluation {
+  at::Tensor log_prob, value, entropy;
+};
+GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at::Tensor& obs,
+                                     const at::Tensor& u, const at::Tensor& action_low,
+                                     const at::Tensor& action_high, const at::Tensor& obs_scale);
 
 // A fictitious-play average policy: components and their FP weights. At the start of an
 // episode each batch row plays one component.

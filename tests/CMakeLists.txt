@@ -10,6 +10,9 @@ add_executable(stlgame_tests
   csv_test.cc
   game_test.cc
   fictitious_play_test.cc
+  hardening_test.cc
+  torchscript_test.cc
+  ppo_test.cc
 )
 target_include_directories(stlgame_tests PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(stlgame_tests PRIVATE stlgame_trainers GTest::gtest GTest::gtest_main)
@@ -28,3 +31,43 @@ add_test(NAME fsp_resume
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
 set_tests_properties(fsp_resume PROPERTIES TIMEOUT 600)
+
+# --- Hardening (docs/reliability.md) ------------------------------------------------------
+# The committed fuzz corpora (crash inputs included) replayed through the fuzz targets'
+# checks without libFuzzer, in every build (the sanitizer build too).
+add_executable(fuzz_replay fuzz/replay_main.cc fuzz/fuzz_spec.cc fuzz/fuzz_csv.cc
+                           fuzz/fuzz_config.cc fuzz/fuzz_scenario.cc)
+target_link_libraries(fuzz_replay PRIVATE stlgame_envs)
+stlgame_use_pch(fuzz_replay)
+foreach(target spec csv config scenario)
+  add_test(NAME fuzz_replay_${target}
+           COMMAND fuzz_replay fuzz_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_${target})
+endforeach()
+
+# Every file of tests/bad_inputs/ through the command that reads it: exit 2, one error
+# line, the output folder unchanged. Split by command so that ctest -j runs them side by side.
+add_test(NAME bad_inputs_stl
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR} stl-spec stl-trace)
+add_test(NAME bad_inputs_scenario
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR} fsp-scenario)
+add_test(NAME bad_inputs_run
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR} run-config run-state run-policy eval-policy)
+set_tests_properties(bad_inputs_stl bad_inputs_scenario bad_inputs_run PROPERTIES TIMEOUT 600)
+
+# A run folder that cannot be written (full tmpfs, file-size limit, a file in place of the
+# folder) gives a clear error and keeps the last good checkpoint; extreme but valid
+# settings end in the NaN guard's clean stop.
+add_test(NAME run_folder_faults
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_folder_faults_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(run_folder_faults PROPERTIES TIMEOUT 600)
+
+# TorchScript export read by Debian's python3-torch: an exported mixture, stepped in
+# Python over the observations of a C++ evaluation episode, gives the same actions.
+add_test(NAME torchscript_python
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/torchscript_python_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(torchscript_python PROPERTIES TIMEOUT 300)

@@ -62,7 +62,9 @@ expect_error fsp_type "'horizon' must be an integer" fsp --scenario "$tmp/badtyp
 expect_error fsp_unknown_key "unknown key 'colour'" fsp --scenario "$tmp/unknown.yaml" --out "$tmp/run_key"
 expect_error fsp_signal "unknown signal 'ego_w'" fsp --scenario "$tmp/badsignal.yaml" --out "$tmp/run_sig"
 expect_error fsp_missing "cannot open" fsp --scenario "$tmp/none.yaml" --out "$tmp/run_missing"
-expect_error fsp_br "--br 'ppo' is not available" fsp --scenario "$configs/vehicles.yaml" --br ppo --out "$tmp/run_br"
+expect_error fsp_br "--br must be grad or ppo, got 'sgd'" fsp --scenario "$configs/vehicles.yaml" --br sgd --out "$tmp/run_br"
+expect_error fsp_ppo_lr "--ppo-lr must be > 0" fsp --scenario "$configs/vehicles.yaml" --br ppo --ppo-lr 0 --out "$tmp/run_ppo"
+expect_error fsp_ppo_minibatches "--ppo-minibatches must be in" fsp --scenario "$configs/vehicles.yaml" --br ppo --ppo-minibatches 64 --out "$tmp/run_ppo"
 expect_error fsp_epochs "--epochs must be >= 1" fsp --scenario "$configs/vehicles.yaml" --epochs 0 --out "$tmp/run_ep"
 expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
 expect_error exploit_run "is not a run folder" exploit --run "$tmp"
@@ -79,4 +81,32 @@ expected=$'-0.25\n1\n-inf'
 out=$("$bin" stl --spec "always(x > -1) and F[0,1](y >= 2)" --trace "$tmp/good.csv")
 [ "$out" = "0" ] || { echo "FAIL rho: got $out, expected 0"; fail=1; }
 "$bin" stl --help | grep -q -- "--spec" || { echo "FAIL --help"; fail=1; }
+# export / eval / br (issue 5): refused clearly, nothing written.
+"$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 1 --epochs 1 --restarts 1 \
+  --hidden 4 --plot-samples 0 --no-plots --out "$tmp/run1" >/dev/null 2>&1 || { echo "FAIL: tiny run"; fail=1; }
+"$bin" export --run "$tmp/run1" --role opp --out "$tmp/opp.pt" >/dev/null || { echo "FAIL export"; fail=1; }
+"$bin" export --run "$tmp/run1" --role ego --br 1 --out "$tmp/ego.pt" >/dev/null || { echo "FAIL export"; fail=1; }
+expect_error export_run "is not a run folder" export --run "$tmp" --role ego --out "$tmp/x.pt"
+expect_error export_iteration "--iteration: iteration 5 is out of range" export --run "$tmp/run1" --role ego --iteration 5 --out "$tmp/x.pt"
+expect_error export_br "--br: policy 7 is out of range" export --run "$tmp/run1" --role ego --br 7 --out "$tmp/x.pt"
+expect_error export_role "--role must be ego or opp" export --run "$tmp/run1" --role both --out "$tmp/x.pt"
+expect_error export_out "cannot write into folder" export --run "$tmp/run1" --role ego --out "$tmp/none/x.pt"
+expect_error export_out_dir "is a folder" export --run "$tmp/run1" --role ego --out "$tmp"
+expect_error export_both "excludes" export --run "$tmp/run1" --role ego --iteration 1 --br 1 --out "$tmp/x.pt"
+[ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export wrote x.pt"; fail=1; }
+expect_error eval_run_scenario "the run plays scenario 'vehicles'" eval --scenario "$configs/drones.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
+expect_error eval_file_scenario "is a policy for scenario 'vehicles', not for 'drones'" eval --scenario "$configs/drones.yaml" --ego "$tmp/ego.pt" --opp "$tmp/opp.pt"
+expect_error eval_role "is a policy for the opp, used as the ego" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/opp.pt" --opp "$tmp/run1:avg"
+expect_error eval_not_torchscript "is not a TorchScript file" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/good.csv" --opp "$tmp/run1:avg"
+expect_error eval_no_file "cannot open policy file" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/none.pt" --opp "$tmp/run1:avg"
+expect_error eval_not_run "is not a run folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/none:avg" --opp "$tmp/run1:avg"
+expect_error eval_range "--ego: policy 9 is out of range" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:br=9" --opp "$tmp/run1:avg"
+expect_error eval_brs "I must be <= J" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:brs=1-0" --opp "$tmp/run1:avg"
+expect_error eval_episodes "--episodes must be >= 1" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --episodes 0
+expect_error eval_noise "--opp-noise must be >= 0" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --opp-noise -1
+expect_error eval_init "initial condition 9 is out of range" eval --scenario "$configs/vehicles.yaml" --init 9 --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
+expect_error br_against "expected avg, avg=K, br=K or brs=I-J" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
+for c in export eval br; do
+  "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
+done
 exit $fail

@@ -6,6 +6,7 @@
 set -u
 bin=$1
 scenario=$2
+checker=$(dirname "$0")/check_run_folder.py
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25 --seed 3 --no-plots
@@ -25,10 +26,11 @@ for delay in 0.4 1.3 0.9 1.7 1.1 2.2 1.5; do
   else
     wait "$pid" 2>/dev/null
   fi
-  # Whatever is in the folder must be complete.
-  if [ -f "$tmp/killed/state.json" ]; then
-    /usr/bin/python3 -c "import json,sys; json.load(open(sys.argv[1]))" "$tmp/killed/state.json" \
-      || { echo "FAIL: state.json is incomplete after a kill"; exit 1; }
+  # Whatever is in the folder must be complete: every .json parses, every .csv has whole
+  # lines, every .yaml parses, every policies/*.pt loads (tests/check_run_folder.py).
+  if [ -d "$tmp/killed" ]; then
+    echo -n "after kill $kills: "
+    /usr/bin/python3 "$checker" "$tmp/killed" || { echo "FAIL: a file is incomplete after a kill"; exit 1; }
   fi
   if [ -f "$tmp/killed/config.yaml" ]; then
     "$bin" "${args[@]}" --resume "$tmp/killed" >/dev/null 2>"$tmp/resume.log" &
@@ -43,6 +45,8 @@ wait "$pid" || true
 "$bin" --threads 1 fsp --resume "$tmp/killed" --no-plots >/dev/null 2>"$tmp/final.log" \
   || { cat "$tmp/final.log"; exit 1; }
 echo "killed $kills times"
+echo -n "finished run: "
+/usr/bin/python3 "$checker" "$tmp/killed" --no-tmp || { echo "FAIL: the finished run is incomplete"; exit 1; }
 [ "$kills" -ge 2 ] || { echo "FAIL: the run was not killed often enough to test anything"; exit 1; }
 # Compare all columns except wall_seconds (8).
 cut -d, -f1-7,9- "$tmp/whole/exploitability.csv" >"$tmp/a"

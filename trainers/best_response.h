@@ -6,6 +6,7 @@
 #include <ATen/core/Tensor.h>
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -42,7 +43,9 @@ struct BestResponse {
   int best_epoch = 0;
   int best_restart = 0;
   int64_t simulated_steps = 0;  // joint env steps spent training
-  std::vector<double> curve;    // per epoch: best restart's expected hard utility
+  std::vector<double> curve;    // per epoch (or update): best expected hard utility so far
+  // Per-epoch or per-update training diagnostics (name -> one value each), for logs.
+  std::map<std::string, std::vector<double>> diagnostics;
 };
 
 class BestResponseOracle {

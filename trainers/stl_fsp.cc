@@ -51,7 +51,39 @@ void StlFspProblem::load_populations_from(const std::string& dir, size_t count) 
     auto& pop = role == Role::kEgo ? ego_ : opp_;
     pop.clear();
     for (size_t i = 0; i < count; ++i) {
-      pop.push_back(policies::LstmStack::load(policy_path(dir, role, i), options));
+      const std::string path = policy_path(dir, role, i);
+      policies::LstmStack stack = policies::LstmStack::load(path, options);
+      check_loaded_policy(stack, path);
+      pop.push_back(std::move(stack));
+    }
+  }
+}
+
+// A checkpoint from elsewhere (another game, hidden size or a hand-made file) would fail
+// deep inside a rollout, or give NaN robustness; refuse it here, naming the file.
+void StlFspProblem::check_loaded_policy(const policies::LstmStack& stack,
+                                        const std::string& path) const {
+  const policies::LstmShape want{2 * scenario_.game->state_dim(), scenario_.game->action_dim(),
+                                 options_.hidden};
+  const policies::LstmShape got = stack.shape();
+  const int64_t h = want.hidden;
+  const bool ok = stack.count() == 1 && got.obs_dim == want.obs_dim &&
+                  got.action_dim == want.action_dim && got.hidden == h &&
+                  stack.w.sizes() == at::IntArrayRef({1, 4 * h, want.obs_dim + h}) &&
+                  stack.b.sizes() == at::IntArrayRef({1, 4 * h}) &&
+                  stack.head_w.sizes() == at::IntArrayRef({1, want.action_dim, h}) &&
+                  stack.head_b.sizes() == at::IntArrayRef({1, want.action_dim});
+  if (!ok) {
+    throw UserError("policy checkpoint '" + path + "' does not match this run: it holds " +
+                    std::to_string(stack.count()) + " policy(ies) with obs " +
+                    std::to_string(got.obs_dim) + ", actions " + std::to_string(got.action_dim) +
+                    ", hidden " + std::to_string(got.hidden) + "; the run needs 1 with " +
+                    std::to_string(want.obs_dim) + ", " + std::to_string(want.action_dim) +
+                    ", " + std::to_string(h));
+  }
+  for (const auto& t : stack.parameters()) {
+    if (!at::isfinite(t).all().item<bool>()) {
+      throw UserError("policy checkpoint '" + path + "' holds non-finite (NaN or Inf) weights");
     }
   }
 }
@@ -114,13 +146,11 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
     ego_br.policy.save(policy_path(policy_dir_, Role::kEgo, index));
     opp_br.policy.save(policy_path(policy_dir_, Role::kOpp, index));
   }
-  last_ego_ = {ego_br.value, ego_br.best_epoch, ego_br.best_restart, ego_br.simulated_steps,
-               ego_br.curve};
-  last_opp_ = {opp_br.value, opp_br.best_epoch, opp_br.best_restart, opp_br.simulated_steps,
-               opp_br.curve};
   STLGAME_CHECK(ego_.size() == index && opp_.size() == index, "one BR per iteration");
   ego_.push_back(ego_br.policy);
   opp_.push_back(opp_br.policy);
+  last_ego_ = std::move(ego_br);
+  last_opp_ = std::move(opp_br);
 }
 
 double StlFspProblem::utility(const std::vector<double>& ego_weights,

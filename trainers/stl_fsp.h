@@ -23,15 +23,6 @@ struct StlFspOptions {
   at::ScalarType dtype = at::kFloat;
 };
 
-// Per-iteration details of the two BRs, for logs.
-struct BrRecord {
-  double value = 0;
-  int best_epoch = 0;
-  int best_restart = 0;
-  int64_t simulated_steps = 0;
-  std::vector<double> curve;
-};
-
 class StlFspProblem final : public FspProblem {
  public:
   StlFspProblem(const envs::Scenario& scenario, const BestResponseOracle& oracle,
@@ -51,9 +42,13 @@ class StlFspProblem final : public FspProblem {
   const std::vector<policies::LstmStack>& population(Role role) const {
     return role == Role::kEgo ? ego_ : opp_;
   }
-  const BrRecord& last_record(Role role) const {
+  // The two BRs of the last iteration (training curve, diagnostics, budget), for logs.
+  const BestResponse& last_best_response(Role role) const {
     return role == Role::kEgo ? last_ego_ : last_opp_;
   }
+
+  // UserError unless `stack` is one policy of this run's shape with finite weights.
+  void check_loaded_policy(const policies::LstmStack& stack, const std::string& path) const;
 
   static std::string policy_path(const std::string& dir, Role role, size_t index);
   // The seed of the policy at `index` of `role`'s population (0 = the initial policy).
@@ -66,7 +61,7 @@ class StlFspProblem final : public FspProblem {
   std::string policy_dir_;
   BrProgressCallback progress_;
   std::vector<policies::LstmStack> ego_, opp_;
-  BrRecord last_ego_, last_opp_;
+  BestResponse last_ego_, last_opp_;
   int64_t simulated_steps_ = 0;
 };
 

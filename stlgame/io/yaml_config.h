@@ -46,6 +46,10 @@ class YamlMap {
   std::set<std::string> known_;
 };
 
+// The name of a mapping key, which must be a plain scalar: a key that is itself a list or a
+// mapping ("? [a, b]: 1", "{[x]: 1}") is a UserError naming `mapping_path`, not a crash.
+std::string scalar_key(const YAML::Node& key, const std::string& mapping_path);
+
 // Parses YAML text; a syntax error is a UserError with the line and column.
 YAML::Node parse_yaml(const std::string& text, const std::string& source);
 

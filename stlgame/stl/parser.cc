@@ -236,17 +236,28 @@ class Parser {
 
  private:
   // Counts recursion so that hostile nesting fails cleanly instead of overflowing the stack.
+  //
+  // A parenthesis directly around the operand of a prefix operator ("not(", "always[0,5](")
+  // and a unary minus directly inside a parenthesis ("(-") form one level with that
+  // operator, not two: that is how to_string() prints those nodes, so every formula the
+  // parser accepts (tree depth <= kMaxSpecNesting) prints to a text it accepts again. Such
+  // a free level is granted only by a counted one, so the recursion stays within twice the
+  // limit.
   class NestingGuard {
    public:
-    explicit NestingGuard(Parser& p) : p_(p) {
-      if (++p_.nesting_ > kMaxSpecNesting) p_.fail_too_deep(p_.peek().column);
+    explicit NestingGuard(Parser& p, bool free = false) : p_(p), counted_(!free) {
+      if (counted_ && ++p_.nesting_ > kMaxSpecNesting) p_.fail_too_deep(p_.peek().column);
     }
-    ~NestingGuard() { --p_.nesting_; }
+    ~NestingGuard() {
+      if (counted_) --p_.nesting_;
+    }
+    bool counted() const { return counted_; }
     NestingGuard(const NestingGuard&) = delete;
     NestingGuard& operator=(const NestingGuard&) = delete;
 
    private:
     Parser& p_;
+    bool counted_;
   };
 
   // --- tokens ---------------------------------------------------------------------
@@ -424,6 +435,7 @@ class Parser {
         fail("'" + op.text + "' is a reserved word and cannot be a signal name", op.column);
       }
     }
+    free_paren_at_ = pos_;  // "not(" is one level
     const Value child = parse_prefix();
     const Formula f = as_formula(child);
     const Formula result = is_not ? !f : is_always ? always(f, interval) : eventually(f, interval);
@@ -537,8 +549,9 @@ class Parser {
   // Unary minus binds looser than ^ (-x^2 is -(x^2)); the builder folds it into constants.
   Value parse_unary() {
     if (peek().kind != Tok::kMinus) return parse_power();
-    NestingGuard guard(*this);
+    NestingGuard guard(*this, pos_ == free_minus_at_);  // "(-" is one level
     const int op = advance().column;
+    if (guard.counted()) free_paren_at_ = pos_;  // and so is "-("
     const Value operand = parse_unary();
     const Expr e = -as_expr(operand);
     const int d = e.node().kind == ExprKind::kConst ? 1 : 1 + operand.depth;
@@ -557,8 +570,19 @@ class Parser {
   // The exponent is a constant, so it is evaluated here rather than built as a tree:
   // a number, optionally negated or parenthesised, optionally raised (right associatively)
   // to a further constant exponent.
+  //
+  // The exponent holds no tree, so its nesting has a budget of its own: "(7 ^ (-0.25))"
+  // costs the formula one level, like any other node, and the printed form of a spec at
+  // the depth limit still parses. Recursion stays bounded by kMaxSpecNesting here too.
   double parse_exponent() {
-    NestingGuard guard(*this);
+    if (++exponent_nesting_ > kMaxSpecNesting) {
+      --exponent_nesting_;
+      fail_too_deep(peek().column);
+    }
+    struct Release {
+      int& n;
+      ~Release() { --n; }
+    } release{exponent_nesting_};
     const Token& t = peek();
     double value = 0.0;
     if (t.kind == Tok::kMinus) {
@@ -590,8 +614,9 @@ class Parser {
         advance();
         return expr_value(constant(t.number), t.column, 1, t.column);
       case Tok::kLParen: {
-        NestingGuard guard(*this);
+        NestingGuard guard(*this, pos_ == free_paren_at_);
         advance();
+        if (guard.counted()) free_minus_at_ = pos_;
         Value inner = parse_iff();
         expect(Tok::kRParen, "')'");
         inner.column = t.column;
@@ -653,6 +678,10 @@ class Parser {
   std::vector<Token> tokens_;
   size_t pos_ = 0;
   int nesting_ = 0;
+  int exponent_nesting_ = 0;
+  // Token positions where a '(' or a unary '-' would be free (see NestingGuard).
+  size_t free_paren_at_ = static_cast<size_t>(-1);
+  size_t free_minus_at_ = static_cast<size_t>(-1);
 };
 
 }  // namespace

@@ -18,6 +18,7 @@ function(stlgame_fuzz_target name)
   add_executable(${name} ${ARGN})
   target_include_directories(${name} PRIVATE ${src})
   target_compile_options(${name} PRIVATE ${STLGAME_FUZZ_FLAGS})
+  target_compile_definitions(${name} PRIVATE STLGAME_LIBFUZZER)
   target_link_options(${name} PRIVATE ${STLGAME_FUZZ_FLAGS})
 endfunction()
 

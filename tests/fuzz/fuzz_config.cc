@@ -17,6 +17,7 @@
 
 #include "stlgame/error.h"
 #include "stlgame/io/yaml_config.h"
+#include "tests/fuzz/fuzz_common.h"
 
 namespace {
 
@@ -90,12 +91,13 @@ bool same(const Config& a, const Config& b) {
 
 }  // namespace
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+static int one_input(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   Config c;
   try {
     c = parse(text);
-  } catch (const stlgame::UserError&) {
+  } catch (const stlgame::UserError& e) {
+    stlgame::fuzz::check_message(e);
     return 0;
   }
   const std::string written = emit(c);
@@ -112,3 +114,5 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   return 0;
 }
+
+STLGAME_FUZZ_TARGET(fuzz_config, one_input)

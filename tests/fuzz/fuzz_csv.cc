@@ -13,6 +13,7 @@
 
 #include "stlgame/error.h"
 #include "stlgame/io/csv.h"
+#include "tests/fuzz/fuzz_common.h"
 
 namespace {
 [[noreturn]] void fail(const char* what) {
@@ -21,12 +22,13 @@ namespace {
 }
 }  // namespace
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+static int one_input(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   stlgame::io::TraceTable t;
   try {
     t = stlgame::io::parse_trace_csv(text, "fuzz.csv");
-  } catch (const stlgame::UserError&) {
+  } catch (const stlgame::UserError& e) {
+    stlgame::fuzz::check_message(e);
     return 0;
   }
   if (t.names.empty()) fail("no names");
@@ -45,3 +47,5 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   return 0;
 }
+
+STLGAME_FUZZ_TARGET(fuzz_csv, one_input)

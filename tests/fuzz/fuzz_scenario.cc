@@ -14,6 +14,7 @@
 
 #include "envs/scenario.h"
 #include "stlgame/error.h"
+#include "tests/fuzz/fuzz_common.h"
 
 namespace {
 [[noreturn]] void fail(const char* what) {
@@ -22,12 +23,14 @@ namespace {
 }
 }  // namespace
 
+#if defined(STLGAME_LIBFUZZER)
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   at::set_num_threads(1);
   return 0;
 }
+#endif
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+static int one_input(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   try {
     const stlgame::envs::Scenario s = stlgame::envs::parse_scenario(text, "fuzz.yaml");
@@ -44,7 +47,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     // The tensors a run would start from.
     const auto states = s.initial_states(0, 1, at::TensorOptions().dtype(at::kDouble));
     if (states.first.size(1) != static_cast<int64_t>(n)) fail("initial tensor");
-  } catch (const stlgame::UserError&) {
+  } catch (const stlgame::UserError& e) {
+    stlgame::fuzz::check_message(e);
   }
   return 0;
 }
+
+STLGAME_FUZZ_TARGET(fuzz_scenario, one_input)

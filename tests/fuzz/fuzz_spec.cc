@@ -4,6 +4,7 @@
 // crash, a sanitizer report, a stack overflow) is a bug. A spec that parses must print to
 // a text that parses back to an equal tree with the same printed form, and the recursive
 // passes over the tree (horizon, signals, depth) must not crash on it.
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -13,14 +14,21 @@
 #include "stlgame/error.h"
 #include "stlgame/stl/formula.h"
 #include "stlgame/stl/parser.h"
+#include "tests/fuzz/fuzz_common.h"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+static int one_input(const uint8_t* data, size_t size) {
   const std::string spec(reinterpret_cast<const char*>(data), size);
   stlgame::stl::Formula f = stlgame::stl::True();
   try {
     f = stlgame::stl::parse_formula(spec);
   } catch (const stlgame::SpecSyntaxError& e) {
-    (void)e.caret();  // the message renderer must cope with any column and any bytes
+    stlgame::fuzz::check_message(e);
+    // The caret block is two lines whatever the spec holds.
+    const std::string caret = e.caret();
+    if (std::count(caret.begin(), caret.end(), '\n') != 1) {
+      std::fprintf(stderr, "caret block is not two lines:\n%s\n", caret.c_str());
+      std::abort();
+    }
     return 0;
   }
   const std::string text = stlgame::stl::to_string(f);
@@ -38,7 +46,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   try {
     (void)stlgame::stl::horizon(f);
-  } catch (const stlgame::UserError&) {
+  } catch (const stlgame::UserError& e) {
+    stlgame::fuzz::check_message(e);
     // A horizon beyond int64 is refused with a message; that is a clean outcome.
   }
   (void)stlgame::stl::signals(f);
@@ -48,3 +57,5 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   return 0;
 }
+
+STLGAME_FUZZ_TARGET(fuzz_spec, one_input)

@@ -1,0 +1,163 @@
+// Commands that write policy files from a run folder:
+//
+//   stlgame export --run DIR --role ego|opp [--iteration k | --br k] --out FILE.pt
+//       a run's average (or one of its BRs) as a self-contained TorchScript module
+//       (policies/torchscript_policy.h, docs/torchscript.md);
+//   stlgame br --run DIR --role ego|opp --against SELECTION --out FILE.pt
+//       a fresh gradient best response against a chosen mixture of the other player's
+//       policies of a run (e.g. the seen opponents of the Table 1 experiment), written as
+//       TorchScript so that `stlgame eval` plays it like any other policy file.
+#include <ATen/ATen.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "apps/commands.h"
+#include "apps/run_folder.h"
+#include "policies/torchscript_policy.h"
+#include "stlgame/error.h"
+#include "stlgame/io/yaml_config.h"
+#include "trainers/best_response.h"
+
+namespace stlgame::apps {
+namespace {
+
+using trainers::Role;
+
+// Refuses an output path that cannot be written, before any work is done.
+void check_writable(const std::string& path, const std::string& flag) {
+  if (path.empty()) throw UserError(flag + " is required");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    throw UserError(flag + " '" + path + "' is a folder, not a file");
+  }
+  const size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
+  if (::access(dir.c_str(), W_OK) != 0) {
+    throw UserError(flag + " '" + path + "': cannot write into folder '" + dir +
+                    "': " + std::strerror(errno));
+  }
+}
+
+struct ExportArgs {
+  std::string run, role, out;
+  int iteration = -1;
+  int br = -1;
+};
+
+void run_export(const ExportArgs& args) {
+  const Role role = parse_role(args.role, "--role");
+  check_writable(args.out, "--out");
+  const RunFolder run = RunFolder::open(args.run);
+  RunSelection sel;
+  if (args.br >= 0) {
+    sel = parse_run_selection("br=" + std::to_string(args.br), "--br");
+  } else {
+    sel = parse_run_selection(args.iteration < 0 ? "avg" : "avg=" + std::to_string(args.iteration),
+                              "--iteration");
+  }
+  const auto options = at::TensorOptions().dtype(run.br.dtype);
+  const policies::MixturePolicy policy =
+      select_policy(run, role, sel, options, args.br >= 0 ? "--br" : "--iteration");
+  const std::string source = describe(run, role, sel);
+  policies::export_torchscript(policy.stack, policy.weights, run.scenario.observation_scale,
+                               policies::scenario_metadata(run.scenario, args.role, source),
+                               args.out);
+  std::printf("exported %s: %lld component%s, scenario %s\nwritten: %s\n", source.c_str(),
+              static_cast<long long>(policy.stack.count()), policy.stack.count() == 1 ? "" : "s",
+              run.scenario.name.c_str(), args.out.c_str());
+}
+
+struct BrArgs {
+  std::string run, role, against, out;
+  int epochs = -1, restarts = -1;
+  uint64_t seed = 12345;
+};
+
+void run_br(const BrArgs& args) {
+  const Role role = parse_role(args.role, "--role");
+  const Role other = role == Role::kEgo ? Role::kOpp : Role::kEgo;
+  check_writable(args.out, "--out");
+  const RunFolder run = RunFolder::open(args.run);
+  const RunSelection sel = parse_run_selection(args.against, "--against");
+  trainers::GradientBrOptions br = run.br;
+  if (args.epochs != -1) br.epochs = args.epochs;
+  if (args.restarts != -1) br.restarts = args.restarts;
+  if (br.epochs < 1 || br.restarts < 1) throw UserError("--epochs and --restarts must be >= 1");
+  br.warm_start = false;
+  const auto options = at::TensorOptions().dtype(br.dtype);
+  const policies::MixturePolicy opponent = select_policy(run, other, sel, options, "--against");
+  const std::string against = describe(run, other, sel);
+
+  trainers::BrRequest req;
+  req.scenario = &run.scenario;
+  req.init = run.init;
+  req.role = role;
+  req.opponent = &opponent;
+  req.seed = args.seed;
+  req.progress = [](const trainers::BrProgress& p) {
+    if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
+      std::fprintf(stderr, "[br] %s epoch %d/%d best %.4f\n", trainers::to_string(p.role).c_str(),
+                   p.epoch, p.epochs, p.best_value);
+    }
+  };
+  std::fprintf(stderr, "[br] training a gradient BR (%s, %d restarts x %d epochs) against %s\n",
+               args.role.c_str(), br.restarts, br.epochs, against.c_str());
+  const auto start = std::chrono::steady_clock::now();
+  const trainers::BestResponse result = trainers::GradientBestResponse(br).train(req);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const std::string source = "gradient BR (" + args.role + ") against " + against;
+  policies::export_torchscript(result.policy, {1.0}, run.scenario.observation_scale,
+                               policies::scenario_metadata(run.scenario, args.role, source),
+                               args.out);
+  std::printf(
+      "BR %s against %s: expected hard %s %.4f (best epoch %d, restart %d), %.1f s\nwritten: "
+      "%s\n",
+      args.role.c_str(), against.c_str(), role == Role::kEgo ? "rho" : "-rho", result.value,
+      result.best_epoch, result.best_restart, seconds, args.out.c_str());
+}
+
+}  // namespace
+
+void register_export_command(CLI::App& app) {
+  auto args = std::make_shared<ExportArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "export", "write a run's average policy (or one BR) as a self-contained TorchScript file");
+  cmd->add_option("--run", args->run, "run folder")->required();
+  cmd->add_option("--role", args->role, "ego | opp")->required();
+  CLI::Option* it =
+      cmd->add_option("--iteration", args->iteration,
+                      "the averages of iteration k, components 0..k (default: the final averages)");
+  CLI::Option* br = cmd->add_option(
+      "--br", args->br, "the single policy k instead (policies/ROLE_00k.pt; 0 = initial)");
+  it->excludes(br);
+  cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
+      ->required();
+  cmd->callback([args]() { run_export(*args); });
+}
+
+void register_br_command(CLI::App& app) {
+  auto args = std::make_shared<BrArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "br",
+      "train a fresh gradient best response against a mixture of a run's policies and write "
+      "it as TorchScript");
+  cmd->add_option("--run", args->run, "run folder")->required();
+  cmd->add_option("--role", args->role, "the player to train: ego | opp")->required();
+  cmd->add_option("--against", args->against,
+                  "the other player's policies: avg, avg=K, br=K or brs=I-J (uniform)")
+      ->required();
+  cmd->add_option("--out", args->out, "the TorchScript file to write")->required();
+  cmd->add_option("--epochs", args->epochs, "BR epochs (default: the run's)");
+  cmd->add_option("--restarts", args->restarts, "BR initialisations (default: the run's)");
+  cmd->add_option("--seed", args->seed, "seed of the BR's initialisation")->capture_default_str();
+  cmd->callback([args]() { run_br(*args); });
+}
+
+}  // namespace stlgame::apps

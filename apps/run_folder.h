@@ -1,0 +1,67 @@
+// Reading an FSP run folder (written by `stlgame fsp`, layout in apps/cmd_fsp.cc) for the
+// commands that use its policies: `export`, `eval` and `br`. Read-only: nothing here
+// writes into the run.
+//
+// A run's policies are named by a selection string:
+//   avg       the final average (weights of the last finished iteration)
+//   avg=k     the averages of iteration k (k FSP updates: components 0..k), k in 0..done
+//   br=k      the single policy policies/ROLE_00k.pt (k >= 1: the BR computed in FSP
+//             iteration k - 1; 0: the initial random policy)
+//   brs=i-j   the uniform mixture of br=i .. br=j
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <string>
+#include <vector>
+
+#include "envs/scenario.h"
+#include "policies/lstm_policy.h"
+#include "trainers/best_response.h"
+#include "trainers/fictitious_play.h"
+
+namespace stlgame::apps {
+
+struct RunFolder {
+  std::string dir;
+  envs::Scenario scenario;  // RUN/scenario.yaml
+  int64_t init = 0;
+  uint64_t seed = 0;
+  trainers::AveragingRule averaging = trainers::AveragingRule::kUniform;
+  trainers::GradientBrOptions br;  // the gradient-BR settings the run trained with
+  int done = 0;                    // finished iterations; the population has done + 1 entries
+  std::vector<double> ego_weights, opp_weights;  // the final averages
+
+  // UserError if `dir` is not a run folder or its files do not read.
+  static RunFolder open(const std::string& dir);
+
+  // The averages of iteration k (k in 0..done).
+  std::vector<double> average_weights(int k) const;
+  policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
+};
+
+struct RunSelection {
+  enum class Kind { kAverage, kBestResponse, kBestResponses };
+  Kind kind = Kind::kAverage;
+  int first = -1, last = -1;  // avg=k: first = k (-1: the final); br=k: k; brs=i-j: i, j
+  std::string text;
+};
+
+// Parses a selection string (see above); UserError naming `what` otherwise.
+RunSelection parse_run_selection(const std::string& text, const std::string& what);
+
+// The selected mixture of `role`'s policies (a single policy is a mixture of one).
+// UserError if an index is out of the run's range.
+policies::MixturePolicy select_policy(const RunFolder& run, trainers::Role role,
+                                      const RunSelection& selection, at::TensorOptions options,
+                                      const std::string& what);
+
+// Text for logs and file metadata, e.g. "runs/x:avg=20 (ego, 21 components)".
+std::string describe(const RunFolder& run, trainers::Role role, const RunSelection& selection);
+
+// "ego" | "opp" -> Role; UserError naming `what` otherwise.
+trainers::Role parse_role(const std::string& text, const std::string& what);
+
+bool path_exists(const std::string& path);
+
+}  // namespace stlgame::apps

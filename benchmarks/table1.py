@@ -1,0 +1,68 @@
+#!/usr/bin/python3
+"""The Table 1 markdown of benchmarks/table1_experiment.sh: our numbers beside the paper's.
+
+Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1   (prints markdown on stdout)
+Reads OUT_DIR/{nash,br}_{seen,unseen}.json (written by `stlgame eval`), OUT_DIR/br.log,
+OUT_DIR/times.txt and RUN0/summary.json, RUN1/summary.json.
+"""
+import json
+import sys
+from pathlib import Path
+
+# The paper's Table 1 (Yang et al., L4DC 2025): (rho mean, rho std, satisfaction rate %).
+PAPER = {
+    "vehicles": {"nash": {"seen": (-0.06, 0.12, 18.7), "unseen": (-0.12, 0.17, 16.7)},
+                 "br": {"seen": (-0.02, 0.02, 20.0), "unseen": (-0.21, 0.24, 2.0)}},
+    "drones": {"nash": {"seen": (0.10, 0.06, 94.7), "unseen": (0.01, 0.27, 88.0)},
+               "br": {"seen": (0.09, 0.05, 96.0), "unseen": (-0.73, 0.16, 0.0)}},
+}
+
+
+def main():
+    if len(sys.argv) != 6:
+        sys.exit("usage: table1.py GAME OUT_DIR ITERS RUN0 RUN1")
+    game, out, iters = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
+    runs = [Path(sys.argv[4]), Path(sys.argv[5])]
+    res = {(p, s): json.loads((out / f"{p}_{s}.json").read_text())
+           for p in ("nash", "br") for s in ("seen", "unseen")}
+    lines = [f"| policy | seen rho | seen rate | unseen rho | unseen rate | "
+             f"paper seen rho | paper seen rate | paper unseen rho | paper unseen rate |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for p, name in (("nash", "Nash"), ("br", "BR")):
+        cells = [name]
+        for s in ("seen", "unseen"):
+            j = res[(p, s)]
+            cells += [f"{j['rho_mean']:.2f} ± {j['rho_std']:.2f}",
+                      f"{100 * j['satisfaction_rate']:.1f}%"]
+        for s in ("seen", "unseen"):
+            m, sd, rate = PAPER[game][p][s]
+            cells += [f"{m:.2f} ± {sd:.2f}", f"{rate:.1f}%"]
+        lines.append("| " + " | ".join(cells) + " |")
+    print(f"Table 1, {game}, initial pair 0, FSP {iters} iterations; 150 episodes per cell, "
+          f"opponent noise U(-0.25, 0.25).\n")
+    print("\n".join(lines))
+    print("\nUnseen opponents, per group (episodes split evenly):\n")
+    print("| group | Nash rho | Nash rate | BR rho | BR rate |")
+    print("|---|---|---|---|---|")
+    for i, o in enumerate(res[("nash", "unseen")]["opp"]):
+        b = res[("br", "unseen")]["opp"][i]
+        print(f"| `{o['policy']}` ({o['episodes']} ep.) | {o['rho_mean']:.2f} ± {o['rho_std']:.2f} "
+              f"| {100 * o['satisfaction_rate']:.1f}% | {b['rho_mean']:.2f} ± {b['rho_std']:.2f} "
+              f"| {100 * b['satisfaction_rate']:.1f}% |")
+    print()
+    for seed, run in enumerate(runs):
+        s = json.loads((run / "summary.json").read_text())
+        f = s.get("final", {})
+        print(f"- FSP `{run}` (seed {seed}): {s['iterations_done']} iterations, final logged "
+              f"exploitability {f.get('exploitability', float('nan')):.3f}, "
+              f"U(avg, avg) {f.get('average_value', float('nan')):.3f}, "
+              f"{s.get('total_wall_seconds', float('nan')):.0f} s of iteration wall time.")
+    br = (out / "br.log").read_text().strip().splitlines()
+    print(f"- {br[0] if br else 'br.log is empty'}")
+    times = (out / "times.txt").read_text().split("\n")
+    print("- Wall times of this invocation: " +
+          ", ".join(t for t in times if t.strip()) + ".")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,17 @@
+scenario: configs/vehicles.yaml
+init: 0
+iterations: 1
+br: grad
+seed: 0
+averaging: uniform
+epochs: 2
+lr: 0.001
+restarts: 1
+warm_start: false
+train_semantics: lse
+temperature: .inf
+opponent_samples: 0
+hidden: 4
+dtype: float32
+parallel_brs: true
+plot_samples: 0

@@ -1,0 +1,2 @@
+name: [vehicles
+game: vehicles

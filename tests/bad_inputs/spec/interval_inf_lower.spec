@@ -1,0 +1,1 @@
+always[inf,2](x > 0)

@@ -1,0 +1,1 @@
+eventually[-1,2](x > 0)

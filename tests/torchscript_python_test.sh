@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# TorchScript files outside the framework: a tiny float64 run, its final ego average
+# exported; the C++ evaluation writes its episodes (states and actions) to a CSV, and
+# tests/torchscript_python_check.py steps the exported file with Debian's python3-torch
+# over the same observations and must print the same actions. A hand-written Python
+# pursuer (scripts/make_pursuer.py) must load in `stlgame eval` as an opponent.
+# Usage: torchscript_python_test.sh STLGAME SOURCE_DIR
+set -eu
+bin=$1
+src=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+"$bin" --threads 1 fsp --scenario "$src/configs/vehicles.yaml" --init 0 --iterations 2 \
+  --epochs 3 --restarts 1 --hidden 8 --dtype float64 --plot-samples 0 --no-plots \
+  --out "$tmp/run" >/dev/null 2>&1
+"$bin" export --run "$tmp/run" --role ego --out "$tmp/ego.pt"
+"$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --ego "$tmp/run:avg" \
+  --opp "$tmp/run:avg" --episodes 6 --opp-noise 0.25 --seed 3 --plot-samples 6 \
+  --trajectories "$tmp/traj.csv"
+/usr/bin/python3 "$src/tests/torchscript_python_check.py" "$tmp/ego.pt" "$tmp/traj.csv"
+/usr/bin/python3 "$src/scripts/make_pursuer.py" "$src/configs/vehicles.yaml" "$tmp/pursuer.pt"
+"$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --ego "$tmp/ego.pt" \
+  --opp "$tmp/pursuer.pt" --episodes 4 --out "$tmp/eval.json"
+/usr/bin/python3 -c "import json,sys; j=json.load(open(sys.argv[1])); assert j['episodes']==4, j" \
+  "$tmp/eval.json"
+echo "ok"
