@@ -90,7 +90,7 @@ target_include_directories(stlgame_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stlgame_core PUBLIC ${STLGAME_DEPS})
 stlgame_use_pch(stlgame_core)
 
-add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc
+add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc apps/fsp_config.cc
   apps/run_folder.cc apps/cmd_export.cc apps/cmd_eval.cc)
 target_link_libraries(stlgame PRIVATE stlgame_trainers CLI11::CLI11)
 target_compile_definitions(stlgame PRIVATE STLGAME_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

@@ -24,6 +24,7 @@
 #include <sstream>
 
 #include "apps/commands.h"
+#include "apps/fsp_config.h"
 #include "envs/scenario.h"
 #include "stlgame/error.h"
 #include "stlgame/io/csv.h"
@@ -38,152 +39,6 @@ namespace {
 
 using trainers::Role;
 
-void read_field(io::YamlMap& m, const char* key, std::string& v) { v = m.string(key, v); }
-void read_field(io::YamlMap& m, const char* key, double& v) { v = m.number(key, v); }
-void read_field(io::YamlMap& m, const char* key, bool& v) { v = m.boolean(key, v); }
-void read_field(io::YamlMap& m, const char* key, int& v) {
-  v = static_cast<int>(m.integer(key, v));
-}
-void read_field(io::YamlMap& m, const char* key, int64_t& v) { v = m.integer(key, v); }
-void read_field(io::YamlMap& m, const char* key, uint64_t& v) {
-  const int64_t read = m.integer(key, static_cast<int64_t>(v));
-  if (read < 0) throw UserError("'" + m.key_path(key) + "' must be >= 0");
-  v = static_cast<uint64_t>(read);
-}
-
-// Every setting of a run. Written to RUN/config.yaml and read back by --resume.
-struct FspConfig {
-  std::string scenario;  // path as given
-  int64_t init = 0;
-  int iterations = 50;
-  std::string br = "grad";
-  uint64_t seed = 0;
-  std::string averaging = "uniform";
-  int epochs = 200;
-  double lr = 1e-3;
-  int restarts = 4;
-  bool warm_start = false;
-  std::string train_semantics = "lse";
-  double temperature = 10.0;
-  int64_t opponent_samples = 0;
-  int64_t hidden = 32;
-  std::string dtype = "float32";
-  bool parallel_brs = true;
-  int plot_samples = 12;
-  // --br ppo (docs/ppo.md). The budget matches the gradient BR's (--epochs, --restarts,
-  // --opponent-samples) unless ppo_episodes > 0 fixes it.
-  int64_t ppo_episodes = 0;
-  int64_t ppo_episodes_per_update = 32;
-  int ppo_update_epochs = 10;
-  int ppo_minibatches = 4;
-  double ppo_lr = 3e-4;
-  bool ppo_anneal_lr = true;
-  double ppo_gamma = 0.99;
-  double ppo_gae_lambda = 0.95;
-  double ppo_clip = 0.2;
-  double ppo_ent_coef = 0.0;
-  double ppo_vf_coef = 0.5;
-  double ppo_max_grad_norm = 0.5;
-  double ppo_target_kl = 0.0;
-  double ppo_init_log_std = 0.0;
-
-  // The one list of fields: to_yaml() and from_yaml() both walk it, so the file written
-  // and the file read can never drift apart.
-  // Self is FspConfig or const FspConfig.
-  template <typename Self, typename Visitor>
-  static void visit(Self& c, Visitor&& v) {
-    v("scenario", c.scenario);
-    v("init", c.init);
-    v("iterations", c.iterations);
-    v("br", c.br);
-    v("seed", c.seed);
-    v("averaging", c.averaging);
-    v("epochs", c.epochs);
-    v("lr", c.lr);
-    v("restarts", c.restarts);
-    v("warm_start", c.warm_start);
-    v("train_semantics", c.train_semantics);
-    v("temperature", c.temperature);
-    v("opponent_samples", c.opponent_samples);
-    v("hidden", c.hidden);
-    v("dtype", c.dtype);
-    v("parallel_brs", c.parallel_brs);
-    v("plot_samples", c.plot_samples);
-    v("ppo_episodes", c.ppo_episodes);
-    v("ppo_episodes_per_update", c.ppo_episodes_per_update);
-    v("ppo_update_epochs", c.ppo_update_epochs);
-    v("ppo_minibatches", c.ppo_minibatches);
-    v("ppo_lr", c.ppo_lr);
-    v("ppo_anneal_lr", c.ppo_anneal_lr);
-    v("ppo_gamma", c.ppo_gamma);
-    v("ppo_gae_lambda", c.ppo_gae_lambda);
-    v("ppo_clip", c.ppo_clip);
-    v("ppo_ent_coef", c.ppo_ent_coef);
-    v("ppo_vf_coef", c.ppo_vf_coef);
-    v("ppo_max_grad_norm", c.ppo_max_grad_norm);
-    v("ppo_target_kl", c.ppo_target_kl);
-    v("ppo_init_log_std", c.ppo_init_log_std);
-  }
-
-  std::string to_yaml() const {
-    YAML::Emitter e;
-    e << YAML::BeginMap;
-    visit(*this, [&e](const char* key, const auto& value) {
-      e << YAML::Key << key << YAML::Value << value;
-    });
-    e << YAML::EndMap;
-    return std::string(e.c_str()) + "\n";
-  }
-
-  // Every key is read strictly (YamlMap); a missing key keeps its default.
-  static FspConfig from_yaml(const std::string& text, const std::string& source) {
-    io::YamlMap m(io::parse_yaml(text, source), "");
-    FspConfig c;
-    visit(c, [&m](const char* key, auto& value) { read_field(m, key, value); });
-    m.finish();
-    return c;
-  }
-
-  // Refuses bad settings before any work starts; each message names the flag.
-  void validate() const {
-    if (iterations < 1) throw UserError("--iterations must be >= 1");
-    if (br != "grad" && br != "ppo") {
-      throw UserError("--br must be grad or ppo, got '" + br + "'");
-    }
-    trainers::parse_averaging_rule(averaging);
-    if (epochs < 1) throw UserError("--epochs must be >= 1");
-    if (!(lr > 0) || !std::isfinite(lr)) throw UserError("--lr must be > 0");
-    if (restarts < 1) throw UserError("--restarts must be >= 1");
-    stl::parse_semantics(train_semantics);
-    if (!(temperature > 0) || !std::isfinite(temperature)) {
-      throw UserError("--temperature must be > 0");
-    }
-    if (opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
-    if (hidden < 1) throw UserError("--hidden must be >= 1");
-    if (dtype != "float32" && dtype != "float64") {
-      throw UserError("--dtype must be float32 or float64, got '" + dtype + "'");
-    }
-    if (plot_samples < 0) throw UserError("--plot-samples must be >= 0");
-    auto positive = [](double x) { return x > 0 && std::isfinite(x); };
-    auto unit = [](double x) { return x >= 0 && x <= 1; };
-    auto non_negative = [](double x) { return x >= 0 && std::isfinite(x); };
-    if (ppo_episodes < 0) throw UserError("--ppo-episodes must be >= 0");
-    if (ppo_episodes_per_update < 1) throw UserError("--ppo-episodes-per-update must be >= 1");
-    if (ppo_update_epochs < 1) throw UserError("--ppo-update-epochs must be >= 1");
-    if (ppo_minibatches < 1 || ppo_minibatches > ppo_episodes_per_update) {
-      throw UserError("--ppo-minibatches must be in [1, --ppo-episodes-per-update]");
-    }
-    if (!positive(ppo_lr)) throw UserError("--ppo-lr must be > 0");
-    if (!unit(ppo_gamma)) throw UserError("--ppo-gamma must be in [0, 1]");
-    if (!unit(ppo_gae_lambda)) throw UserError("--ppo-gae-lambda must be in [0, 1]");
-    if (!positive(ppo_clip)) throw UserError("--ppo-clip must be > 0");
-    if (!non_negative(ppo_ent_coef)) throw UserError("--ppo-ent-coef must be >= 0");
-    if (!non_negative(ppo_vf_coef)) throw UserError("--ppo-vf-coef must be >= 0");
-    if (!positive(ppo_max_grad_norm)) throw UserError("--ppo-max-grad-norm must be > 0");
-    if (!non_negative(ppo_target_kl)) throw UserError("--ppo-target-kl must be >= 0");
-    if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
-  }
-};
 
 struct FspArgs {
   FspConfig config;
@@ -409,47 +264,6 @@ class Progress {
   std::chrono::steady_clock::time_point start_;
 };
 
-// The gradient-BR options a run was trained with.
-trainers::GradientBrOptions br_options(const FspConfig& config) {
-  trainers::GradientBrOptions br;
-  br.epochs = config.epochs;
-  br.lr = config.lr;
-  br.restarts = config.restarts;
-  br.warm_start = config.warm_start;
-  br.train_semantics = {stl::parse_semantics(config.train_semantics), config.temperature};
-  br.opponent_samples = config.opponent_samples;
-  br.hidden = config.hidden;
-  br.dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
-  return br;
-}
-
-// The PPO options a run was trained with; its budget matches the gradient BR's.
-trainers::PpoOptions ppo_options(const FspConfig& config) {
-  trainers::PpoOptions p;
-  trainers::match_gradient_budget(p, br_options(config));
-  if (config.ppo_episodes > 0) p.total_episodes = config.ppo_episodes;
-  p.episodes_per_update = config.ppo_episodes_per_update;
-  p.update_epochs = config.ppo_update_epochs;
-  p.minibatches = config.ppo_minibatches;
-  p.lr = config.ppo_lr;
-  p.anneal_lr = config.ppo_anneal_lr;
-  p.gamma = config.ppo_gamma;
-  p.gae_lambda = config.ppo_gae_lambda;
-  p.clip = config.ppo_clip;
-  p.ent_coef = config.ppo_ent_coef;
-  p.vf_coef = config.ppo_vf_coef;
-  p.max_grad_norm = config.ppo_max_grad_norm;
-  p.target_kl = config.ppo_target_kl;
-  p.init_log_std = config.ppo_init_log_std;
-  p.hidden = config.hidden;
-  p.dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
-  return p;
-}
-
-std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config) {
-  if (config.br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options(config));
-  return std::make_unique<trainers::GradientBestResponse>(br_options(config));
-}
 
 // RUN/training/<role>_<k>.csv: the training log of the BR added at population slot k
 // (per epoch for grad, per update for PPO): the best value so far and any diagnostics.
@@ -490,7 +304,7 @@ void run_fsp(FspArgs args) {
   config.validate();
   const envs::Scenario scenario =
       resuming ? envs::load_scenario(dir + "/scenario.yaml") : envs::load_scenario(config.scenario);
-  const auto dtype = config.dtype == "float64" ? at::kDouble : at::kFloat;
+  const auto dtype = config.scalar_type();
   scenario.initial_states(config.init, 1, at::TensorOptions().dtype(dtype));  // range check
   if (!resuming && exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' already holds a run; use --resume " + dir + " or a new --out");
@@ -507,7 +321,7 @@ void run_fsp(FspArgs args) {
   // config.yaml last: its presence marks a folder that --resume can continue.
   io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
 
-  const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
+  const std::unique_ptr<trainers::BestResponseOracle> oracle = config.make_oracle();
 
   Progress progress(config.iterations);
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
@@ -588,7 +402,7 @@ void run_exploit(const ExploitArgs& args) {
   std::vector<double> weights{1.0};
   for (int j = 0; j < k; ++j) weights = trainers::updated_weights(weights, j, rule);
 
-  trainers::GradientBrOptions br = br_options(config);
+  trainers::GradientBrOptions br = config.gradient_options();
   br.restarts = args.restarts;
   br.epochs = args.epochs;
   br.warm_start = false;  // fresh BRs, from scratch

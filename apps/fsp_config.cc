@@ -1,0 +1,165 @@
+#include "apps/fsp_config.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+
+#include "stlgame/error.h"
+#include "stlgame/io/yaml_config.h"
+#include "stlgame/stl/robustness.h"
+
+namespace stlgame::apps {
+namespace {
+
+void read_field(io::YamlMap& m, const char* key, std::string& v) { v = m.string(key, v); }
+void read_field(io::YamlMap& m, const char* key, double& v) { v = m.number(key, v); }
+void read_field(io::YamlMap& m, const char* key, bool& v) { v = m.boolean(key, v); }
+void read_field(io::YamlMap& m, const char* key, int& v) {
+  v = static_cast<int>(m.integer(key, v));
+}
+void read_field(io::YamlMap& m, const char* key, int64_t& v) { v = m.integer(key, v); }
+void read_field(io::YamlMap& m, const char* key, uint64_t& v) {
+  const int64_t read = m.integer(key, static_cast<int64_t>(v));
+  if (read < 0) throw UserError("'" + m.key_path(key) + "' must be >= 0");
+  v = static_cast<uint64_t>(read);
+}
+
+// The one list of fields: to_yaml() and from_yaml() both walk it, so the file written
+// and the file read can never drift apart. Self is FspConfig or const FspConfig.
+template <typename Self, typename Visitor>
+void visit(Self& c, Visitor&& v) {
+  v("scenario", c.scenario);
+  v("init", c.init);
+  v("iterations", c.iterations);
+  v("br", c.br);
+  v("seed", c.seed);
+  v("averaging", c.averaging);
+  v("epochs", c.epochs);
+  v("lr", c.lr);
+  v("restarts", c.restarts);
+  v("warm_start", c.warm_start);
+  v("train_semantics", c.train_semantics);
+  v("temperature", c.temperature);
+  v("opponent_samples", c.opponent_samples);
+  v("hidden", c.hidden);
+  v("dtype", c.dtype);
+  v("parallel_brs", c.parallel_brs);
+  v("plot_samples", c.plot_samples);
+  v("ppo_episodes", c.ppo_episodes);
+  v("ppo_episodes_per_update", c.ppo_episodes_per_update);
+  v("ppo_update_epochs", c.ppo_update_epochs);
+  v("ppo_minibatches", c.ppo_minibatches);
+  v("ppo_lr", c.ppo_lr);
+  v("ppo_anneal_lr", c.ppo_anneal_lr);
+  v("ppo_gamma", c.ppo_gamma);
+  v("ppo_gae_lambda", c.ppo_gae_lambda);
+  v("ppo_clip", c.ppo_clip);
+  v("ppo_ent_coef", c.ppo_ent_coef);
+  v("ppo_vf_coef", c.ppo_vf_coef);
+  v("ppo_max_grad_norm", c.ppo_max_grad_norm);
+  v("ppo_target_kl", c.ppo_target_kl);
+  v("ppo_init_log_std", c.ppo_init_log_std);
+}
+
+}  // namespace
+
+std::string FspConfig::to_yaml() const {
+  YAML::Emitter e;
+  e << YAML::BeginMap;
+  visit(*this, [&e](const char* key, const auto& value) {
+    e << YAML::Key << key << YAML::Value << value;
+  });
+  e << YAML::EndMap;
+  return std::string(e.c_str()) + "\n";
+}
+
+FspConfig FspConfig::from_yaml(const std::string& text, const std::string& source) {
+  io::YamlMap m(io::parse_yaml(text, source), "");
+  FspConfig c;
+  visit(c, [&m](const char* key, auto& value) { read_field(m, key, value); });
+  m.finish();
+  return c;
+}
+
+void FspConfig::validate() const {
+  if (iterations < 1) throw UserError("--iterations must be >= 1");
+  if (br != "grad" && br != "ppo") {
+    throw UserError("--br must be grad or ppo, got '" + br + "'");
+  }
+  trainers::parse_averaging_rule(averaging);
+  if (epochs < 1) throw UserError("--epochs must be >= 1");
+  if (!(lr > 0) || !std::isfinite(lr)) throw UserError("--lr must be > 0");
+  if (restarts < 1) throw UserError("--restarts must be >= 1");
+  stl::parse_semantics(train_semantics);
+  if (!(temperature > 0) || !std::isfinite(temperature)) {
+    throw UserError("--temperature must be > 0");
+  }
+  if (opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+  if (hidden < 1) throw UserError("--hidden must be >= 1");
+  if (dtype != "float32" && dtype != "float64") {
+    throw UserError("--dtype must be float32 or float64, got '" + dtype + "'");
+  }
+  if (plot_samples < 0) throw UserError("--plot-samples must be >= 0");
+  auto positive = [](double x) { return x > 0 && std::isfinite(x); };
+  auto unit = [](double x) { return x >= 0 && x <= 1; };
+  auto non_negative = [](double x) { return x >= 0 && std::isfinite(x); };
+  if (ppo_episodes < 0) throw UserError("--ppo-episodes must be >= 0");
+  if (ppo_episodes_per_update < 1) throw UserError("--ppo-episodes-per-update must be >= 1");
+  if (ppo_update_epochs < 1) throw UserError("--ppo-update-epochs must be >= 1");
+  if (ppo_minibatches < 1 || ppo_minibatches > ppo_episodes_per_update) {
+    throw UserError("--ppo-minibatches must be in [1, --ppo-episodes-per-update]");
+  }
+  if (!positive(ppo_lr)) throw UserError("--ppo-lr must be > 0");
+  if (!unit(ppo_gamma)) throw UserError("--ppo-gamma must be in [0, 1]");
+  if (!unit(ppo_gae_lambda)) throw UserError("--ppo-gae-lambda must be in [0, 1]");
+  if (!positive(ppo_clip)) throw UserError("--ppo-clip must be > 0");
+  if (!non_negative(ppo_ent_coef)) throw UserError("--ppo-ent-coef must be >= 0");
+  if (!non_negative(ppo_vf_coef)) throw UserError("--ppo-vf-coef must be >= 0");
+  if (!positive(ppo_max_grad_norm)) throw UserError("--ppo-max-grad-norm must be > 0");
+  if (!non_negative(ppo_target_kl)) throw UserError("--ppo-target-kl must be >= 0");
+  if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
+}
+
+// The gradient-BR options a run was trained with.
+trainers::GradientBrOptions FspConfig::gradient_options() const {
+  trainers::GradientBrOptions br;
+  br.epochs = epochs;
+  br.lr = lr;
+  br.restarts = restarts;
+  br.warm_start = warm_start;
+  br.train_semantics = {stl::parse_semantics(train_semantics), temperature};
+  br.opponent_samples = opponent_samples;
+  br.hidden = hidden;
+  br.dtype = scalar_type();
+  return br;
+}
+
+// The PPO options a run was trained with; its budget matches the gradient BR's.
+trainers::PpoOptions FspConfig::ppo_options() const {
+  trainers::PpoOptions p;
+  trainers::match_gradient_budget(p, gradient_options());
+  if (ppo_episodes > 0) p.total_episodes = ppo_episodes;
+  p.episodes_per_update = ppo_episodes_per_update;
+  p.update_epochs = ppo_update_epochs;
+  p.minibatches = ppo_minibatches;
+  p.lr = ppo_lr;
+  p.anneal_lr = ppo_anneal_lr;
+  p.gamma = ppo_gamma;
+  p.gae_lambda = ppo_gae_lambda;
+  p.clip = ppo_clip;
+  p.ent_coef = ppo_ent_coef;
+  p.vf_coef = ppo_vf_coef;
+  p.max_grad_norm = ppo_max_grad_norm;
+  p.target_kl = ppo_target_kl;
+  p.init_log_std = ppo_init_log_std;
+  p.hidden = hidden;
+  p.dtype = scalar_type();
+  return p;
+}
+
+std::unique_ptr<trainers::BestResponseOracle> FspConfig::make_oracle() const {
+  if (br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options());
+  return std::make_unique<trainers::GradientBestResponse>(gradient_options());
+}
+
+}  // namespace stlgame::apps

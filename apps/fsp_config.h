@@ -1,0 +1,67 @@
+// Every setting of an FSP run: the one list of fields that `stlgame fsp` writes to
+// RUN/config.yaml and that --resume, `exploit`, `export`, `eval` and the fuzz target read
+// back, with its validation and the trainer options it implies.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "trainers/best_response.h"
+#include "trainers/ppo.h"
+
+namespace stlgame::apps {
+
+// Every setting of a run. Written to RUN/config.yaml and read back by --resume.
+struct FspConfig {
+  std::string scenario;  // path as given
+  int64_t init = 0;
+  int iterations = 50;
+  std::string br = "grad";
+  uint64_t seed = 0;
+  std::string averaging = "uniform";
+  int epochs = 200;
+  double lr = 1e-3;
+  int restarts = 4;
+  bool warm_start = false;
+  std::string train_semantics = "lse";
+  double temperature = 10.0;
+  int64_t opponent_samples = 0;
+  int64_t hidden = 32;
+  std::string dtype = "float32";
+  bool parallel_brs = true;
+  int plot_samples = 12;
+  // --br ppo (docs/ppo.md). The budget matches the gradient BR's (--epochs, --restarts,
+  // --opponent-samples) unless ppo_episodes > 0 fixes it.
+  int64_t ppo_episodes = 0;
+  int64_t ppo_episodes_per_update = 32;
+  int ppo_update_epochs = 10;
+  int ppo_minibatches = 4;
+  double ppo_lr = 3e-4;
+  bool ppo_anneal_lr = true;
+  double ppo_gamma = 0.99;
+  double ppo_gae_lambda = 0.95;
+  double ppo_clip = 0.2;
+  double ppo_ent_coef = 0.0;
+  double ppo_vf_coef = 0.5;
+  double ppo_max_grad_norm = 0.5;
+  double ppo_target_kl = 0.0;
+  double ppo_init_log_std = 0.0;
+
+  // YAML text of every field (defaults included).
+  std::string to_yaml() const;
+  // Every key is read strictly: an unknown key or a wrong type is a UserError naming it;
+  // a missing key keeps its default.
+  static FspConfig from_yaml(const std::string& text, const std::string& source);
+  // Refuses bad settings before any work starts; each message names the flag.
+  void validate() const;
+
+  at::ScalarType scalar_type() const { return dtype == "float64" ? at::kDouble : at::kFloat; }
+  trainers::GradientBrOptions gradient_options() const;
+  // PPO options; the budget matches gradient_options() unless ppo_episodes > 0.
+  trainers::PpoOptions ppo_options() const;
+  // The best-response trainer `br` names.
+  std::unique_ptr<trainers::BestResponseOracle> make_oracle() const;
+};
+
+}  // namespace stlgame::apps
