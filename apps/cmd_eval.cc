@@ -277,11 +277,17 @@ void run_eval(const EvalArgs& args) {
   }
   j.update(to_json(all));
   j["wall_seconds"] = seconds;
+  char noise_text[96] = "no opponent noise";
+  if (args.opp_noise > 0) {
+    std::snprintf(noise_text, sizeof noise_text, "opponent noise U(-%g, %g)", args.opp_noise,
+                  args.opp_noise);
+  }
+  const std::string noise = noise_text;
   std::printf(
-      "all: rho %.4f +- %.4f, satisfaction rate P(rho >= 0) %.1f%%, %lld episodes, opponent "
-      "noise U(-%g, %g), seed %llu\n",
-      all.mean, all.std, 100 * all.rate, static_cast<long long>(all.episodes), args.opp_noise,
-      args.opp_noise, static_cast<unsigned long long>(args.seed));
+      "all: rho %.4f +- %.4f, satisfaction rate P(rho >= 0) %.1f%%, %lld episodes, %s, seed "
+      "%llu\n",
+      all.mean, all.std, 100 * all.rate, static_cast<long long>(all.episodes), noise.c_str(),
+      static_cast<unsigned long long>(args.seed));
   if (!args.out.empty()) {
     io::write_file_atomic(args.out, j.dump(1) + "\n");
     std::printf("written: %s\n", args.out.c_str());

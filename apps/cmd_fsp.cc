@@ -25,6 +25,7 @@
 
 #include "apps/commands.h"
 #include "apps/fsp_config.h"
+#include "apps/run_folder.h"
 #include "envs/scenario.h"
 #include "stlgame/error.h"
 #include "stlgame/io/csv.h"
@@ -52,10 +53,6 @@ bool is_dir(const std::string& path) {
   struct stat st {};
   return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
 }
-bool exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
 // mkdir -p.
 void make_dir(const std::string& path) {
   for (size_t slash = path.find('/', 1); slash != std::string::npos;
@@ -66,60 +63,6 @@ void make_dir(const std::string& path) {
   if (::mkdir(path.c_str(), 0755) != 0 && !is_dir(path)) {
     throw UserError("cannot create folder '" + path + "': " + std::strerror(errno));
   }
-}
-
-// ---------------------------------------------------------------------------------
-// The run state on disk.
-
-nlohmann::json summary_json(const trainers::IterationSummary& s) {
-  return {{"iteration", s.iteration},
-          {"exploitability", s.exploitability},
-          {"gain_ego", s.gain_ego},
-          {"gain_opp", s.gain_opp},
-          {"br_ego_value", s.br_ego_value},
-          {"br_opp_value", s.br_opp_value},
-          {"average_value", s.average_value},
-          {"wall_seconds", s.wall_seconds},
-          {"simulated_steps", s.simulated_steps}};
-}
-
-void write_state(const std::string& dir, const trainers::FspState& state) {
-  nlohmann::json j;
-  j["ego_weights"] = state.ego_weights;
-  j["opp_weights"] = state.opp_weights;
-  j["history"] = nlohmann::json::array();
-  for (const auto& s : state.history) j["history"].push_back(summary_json(s));
-  io::write_file_atomic(dir + "/state.json", j.dump(1) + "\n");
-}
-
-trainers::FspState read_state(const std::string& dir) {
-  const std::string path = dir + "/state.json";
-  trainers::FspState state;
-  try {
-    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(path));
-    state.ego_weights = j.at("ego_weights").get<std::vector<double>>();
-    state.opp_weights = j.at("opp_weights").get<std::vector<double>>();
-    for (const auto& h : j.at("history")) {
-      trainers::IterationSummary s;
-      s.iteration = h.at("iteration").get<int>();
-      s.exploitability = h.at("exploitability").get<double>();
-      s.gain_ego = h.at("gain_ego").get<double>();
-      s.gain_opp = h.at("gain_opp").get<double>();
-      s.br_ego_value = h.at("br_ego_value").get<double>();
-      s.br_opp_value = h.at("br_opp_value").get<double>();
-      s.average_value = h.at("average_value").get<double>();
-      s.wall_seconds = h.at("wall_seconds").get<double>();
-      s.simulated_steps = h.at("simulated_steps").get<int64_t>();
-      state.history.push_back(s);
-    }
-  } catch (const nlohmann::json::exception& e) {
-    throw UserError("'" + path + "' is not a valid run state: " + e.what());
-  }
-  if (state.ego_weights.size() != state.history.size() + 1 ||
-      state.opp_weights.size() != state.history.size() + 1) {
-    throw UserError("'" + path + "' is inconsistent: weights do not match the history");
-  }
-  return state;
 }
 
 void write_exploitability_csv(const std::string& dir, const trainers::FspState& state) {
@@ -294,7 +237,7 @@ void run_fsp(FspArgs args) {
   if (dir.empty()) throw UserError("give --out DIR for a new run or --resume DIR");
   FspConfig config = args.config;
   if (resuming) {
-    if (!exists(dir + "/config.yaml")) {
+    if (!path_exists(dir + "/config.yaml")) {
       throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
     }
     const int more = config.iterations;
@@ -306,7 +249,7 @@ void run_fsp(FspArgs args) {
       resuming ? envs::load_scenario(dir + "/scenario.yaml") : envs::load_scenario(config.scenario);
   const auto dtype = config.scalar_type();
   scenario.initial_states(config.init, 1, at::TensorOptions().dtype(dtype));  // range check
-  if (!resuming && exists(dir + "/config.yaml")) {
+  if (!resuming && path_exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' already holds a run; use --resume " + dir + " or a new --out");
   }
 
@@ -315,7 +258,7 @@ void run_fsp(FspArgs args) {
   make_dir(dir + "/training");
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
-  if (resuming && exists(dir + "/state.json")) state = read_state(dir);
+  if (resuming && path_exists(dir + "/state.json")) state = read_state(dir);
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);
   // config.yaml last: its presence marks a folder that --resume can continue.
@@ -381,15 +324,11 @@ struct ExploitArgs {
 
 void run_exploit(const ExploitArgs& args) {
   const std::string& dir = args.run;
-  if (!exists(dir + "/config.yaml")) {
-    throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
-  }
-  const FspConfig config =
-      FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
-  config.validate();
-  const envs::Scenario scenario = envs::load_scenario(dir + "/scenario.yaml");
+  const RunFolder run = RunFolder::open(dir);
+  const FspConfig& config = run.config;
+  const envs::Scenario& scenario = run.scenario;
   const trainers::FspState state = read_state(dir);
-  const int done = state.next_iteration();
+  const int done = run.done;
   const int k = args.iteration < 0 ? done : args.iteration;
   if (k < 0 || k > done) {
     throw UserError("--iteration " + std::to_string(args.iteration) +
@@ -397,10 +336,8 @@ void run_exploit(const ExploitArgs& args) {
                     " finished iterations (0.." + std::to_string(done) + ")");
   }
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
-  // The averages of iteration k, rebuilt with the run's averaging rule.
-  const auto rule = trainers::parse_averaging_rule(config.averaging);
-  std::vector<double> weights{1.0};
-  for (int j = 0; j < k; ++j) weights = trainers::updated_weights(weights, j, rule);
+  const auto rule = run.averaging;
+  const std::vector<double> weights = run.average_weights(k);  // the averages of iteration k
 
   trainers::GradientBrOptions br = config.gradient_options();
   br.restarts = args.restarts;

@@ -20,53 +20,79 @@ bool path_exists(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0;
 }
 
+nlohmann::json summary_json(const trainers::IterationSummary& s) {
+  return {{"iteration", s.iteration},
+          {"exploitability", s.exploitability},
+          {"gain_ego", s.gain_ego},
+          {"gain_opp", s.gain_opp},
+          {"br_ego_value", s.br_ego_value},
+          {"br_opp_value", s.br_opp_value},
+          {"average_value", s.average_value},
+          {"wall_seconds", s.wall_seconds},
+          {"simulated_steps", s.simulated_steps}};
+}
+
+void write_state(const std::string& dir, const trainers::FspState& state) {
+  nlohmann::json j;
+  j["ego_weights"] = state.ego_weights;
+  j["opp_weights"] = state.opp_weights;
+  j["history"] = nlohmann::json::array();
+  for (const auto& s : state.history) j["history"].push_back(summary_json(s));
+  io::write_file_atomic(dir + "/state.json", j.dump(1) + "\n");
+}
+
+trainers::FspState read_state(const std::string& dir) {
+  const std::string path = dir + "/state.json";
+  trainers::FspState state;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(path));
+    state.ego_weights = j.at("ego_weights").get<std::vector<double>>();
+    state.opp_weights = j.at("opp_weights").get<std::vector<double>>();
+    for (const auto& h : j.at("history")) {
+      trainers::IterationSummary s;
+      s.iteration = h.at("iteration").get<int>();
+      s.exploitability = h.at("exploitability").get<double>();
+      s.gain_ego = h.at("gain_ego").get<double>();
+      s.gain_opp = h.at("gain_opp").get<double>();
+      s.br_ego_value = h.at("br_ego_value").get<double>();
+      s.br_opp_value = h.at("br_opp_value").get<double>();
+      s.average_value = h.at("average_value").get<double>();
+      s.wall_seconds = h.at("wall_seconds").get<double>();
+      s.simulated_steps = h.at("simulated_steps").get<int64_t>();
+      state.history.push_back(s);
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError("'" + path + "' is not a valid run state: " + e.what());
+  }
+  if (state.ego_weights.size() != state.history.size() + 1 ||
+      state.opp_weights.size() != state.history.size() + 1) {
+    throw UserError("'" + path + "' is inconsistent: weights do not match the history");
+  }
+  return state;
+}
+
+
 RunFolder RunFolder::open(const std::string& dir) {
   if (!path_exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
   }
   RunFolder run;
   run.dir = dir;
-  // Only the settings these commands need are read, so keys that later versions of
-  // `stlgame fsp` add do not make old commands refuse a run (`fsp --resume` reads the
-  // file strictly).
   const std::string config_path = dir + "/config.yaml";
-  io::YamlMap c(io::parse_yaml(io::read_text_file(config_path), config_path), "");
-  run.init = c.integer("init", 0);
-  const int64_t seed = c.integer("seed", 0);
-  if (seed < 0) throw UserError("'" + config_path + "': 'seed' must be >= 0");
-  run.seed = static_cast<uint64_t>(seed);
-  run.averaging = trainers::parse_averaging_rule(c.string("averaging", "uniform"));
-  trainers::GradientBrOptions& br = run.br;
-  br.epochs = static_cast<int>(c.integer("epochs", br.epochs));
-  br.lr = c.number("lr", br.lr);
-  br.restarts = static_cast<int>(c.integer("restarts", br.restarts));
-  br.train_semantics = {stl::parse_semantics(c.string("train_semantics", "lse")),
-                        c.number("temperature", br.train_semantics.temperature)};
-  br.opponent_samples = c.integer("opponent_samples", br.opponent_samples);
-  br.hidden = c.integer("hidden", br.hidden);
-  const std::string dtype = c.string("dtype", "float32");
-  if (dtype != "float32" && dtype != "float64") {
-    throw UserError("'" + config_path + "': 'dtype' must be float32 or float64");
-  }
-  br.dtype = dtype == "float64" ? at::kDouble : at::kFloat;
-
+  run.config = FspConfig::from_yaml(io::read_text_file(config_path), config_path);
+  run.config.validate();
+  run.init = run.config.init;
+  run.seed = run.config.seed;
+  run.averaging = trainers::parse_averaging_rule(run.config.averaging);
+  run.br = run.config.gradient_options();
   run.scenario = envs::load_scenario(dir + "/scenario.yaml");
-  const std::string state_path = dir + "/state.json";
-  if (!path_exists(state_path)) {
+  if (!path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");
   }
-  try {
-    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(state_path));
-    run.ego_weights = j.at("ego_weights").get<std::vector<double>>();
-    run.opp_weights = j.at("opp_weights").get<std::vector<double>>();
-    run.done = static_cast<int>(j.at("history").size());
-  } catch (const nlohmann::json::exception& e) {
-    throw UserError("'" + state_path + "' is not a valid run state: " + e.what());
-  }
-  if (run.ego_weights.size() != static_cast<size_t>(run.done) + 1 ||
-      run.opp_weights.size() != static_cast<size_t>(run.done) + 1) {
-    throw UserError("'" + state_path + "' is inconsistent: weights do not match the history");
-  }
+  const trainers::FspState state = read_state(dir);
+  run.ego_weights = state.ego_weights;
+  run.opp_weights = state.opp_weights;
+  run.done = state.next_iteration();
   return run;
 }
 

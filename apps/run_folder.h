@@ -12,9 +12,11 @@
 
 #include <ATen/core/Tensor.h>
 
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
 
+#include "apps/fsp_config.h"
 #include "envs/scenario.h"
 #include "policies/lstm_policy.h"
 #include "trainers/best_response.h"
@@ -22,8 +24,16 @@
 
 namespace stlgame::apps {
 
+// RUN/state.json: the mixture weights and the per-iteration log. Written atomically;
+// read_state checks that the weights match the history (UserError otherwise).
+void write_state(const std::string& dir, const trainers::FspState& state);
+trainers::FspState read_state(const std::string& dir);
+// One iteration's log entry as JSON (state.json, summary.json, exploit results).
+nlohmann::json summary_json(const trainers::IterationSummary& s);
+
 struct RunFolder {
   std::string dir;
+  FspConfig config;         // RUN/config.yaml, read strictly and validated
   envs::Scenario scenario;  // RUN/scenario.yaml
   int64_t init = 0;
   uint64_t seed = 0;
