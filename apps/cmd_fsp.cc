@@ -40,7 +40,6 @@ namespace {
 
 using trainers::Role;
 
-
 struct FspArgs {
   FspConfig config;
   std::string out;
@@ -206,7 +205,6 @@ class Progress {
   std::mutex mutex_;
   std::chrono::steady_clock::time_point start_;
 };
-
 
 // RUN/training/<role>_<k>.csv: the training log of the BR added at population slot k
 // (per epoch for grad, per update for PPO): the best value so far and any diagnostics.
@@ -434,33 +432,46 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--ppo-episodes", c.ppo_episodes,
                   "episodes per PPO BR; 0: the gradient BR's budget, (epochs+1) x restarts per "
                   "opponent component")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-episodes-per-update", c.ppo_episodes_per_update,
                   "rollout size, per opponent component")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-update-epochs", c.ppo_update_epochs, "passes over each rollout")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-minibatches", c.ppo_minibatches, "minibatches of whole episodes")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-lr", c.ppo_lr, "Adam learning rate (eps 1e-5)")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-anneal-lr", c.ppo_anneal_lr, "linear lr annealing (true|false)")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-gamma", c.ppo_gamma, "discount")->capture_default_str()->group(ppo);
   cmd->add_option("--ppo-gae-lambda", c.ppo_gae_lambda, "GAE lambda")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-clip", c.ppo_clip, "surrogate and value clipping")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-ent-coef", c.ppo_ent_coef, "entropy coefficient")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-vf-coef", c.ppo_vf_coef, "value-loss coefficient")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-max-grad-norm", c.ppo_max_grad_norm, "gradient-norm clipping")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-target-kl", c.ppo_target_kl, "early stop of an update (0: off)")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->add_option("--ppo-init-log-std", c.ppo_init_log_std, "initial log-std of the Gaussian")
-      ->capture_default_str()->group(ppo);
+      ->capture_default_str()
+      ->group(ppo);
   cmd->callback([args, iterations]() {
     args->iterations_given = iterations->count() > 0;
     if (args->resume.empty() && args->config.scenario.empty()) {

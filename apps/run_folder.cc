@@ -71,7 +71,6 @@ trainers::FspState read_state(const std::string& dir) {
   return state;
 }
 
-
 RunFolder RunFolder::open(const std::string& dir) {
   if (!path_exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' is not a run folder (no config.yaml)");

@@ -218,8 +218,8 @@ at::Tensor squashed_gaussian_log_prob(const at::Tensor& u, const at::Tensor& mu,
 
 GaussianLstmEpisode::GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch,
                                          const at::Tensor& action_low,
-                                         const at::Tensor& action_high,
-                                         const at::Tensor& obs_scale, at::Generator gen)
+                                         const at::Tensor& action_high, const at::Tensor& obs_scale,
+                                         at::Generator gen)
     : policy_(policy),
       mean_(policy.lstm, at::Tensor(), false, batch, action_low, action_high, obs_scale),
       gen_(std::move(gen)) {}

@@ -105,8 +105,7 @@ struct GaussianLstmPolicy {
   // the actor head with `actor_gain`, the critic head with `critic_gain`, biases 0.
   static GaussianLstmPolicy orthogonal(const LstmShape& shape, at::Generator& gen,
                                        at::TensorOptions options, double lstm_gain,
-                                       double actor_gain, double critic_gain,
-                                       double init_log_std);
+                                       double actor_gain, double critic_gain, double init_log_std);
 };
 
 // log N(u; mu, std) summed over the action, minus the log-Jacobian of the squash
@@ -118,9 +117,9 @@ at::Tensor squashed_gaussian_log_prob(const at::Tensor& u, const at::Tensor& mu,
 // Samples u ~ N(mu, std) each step and records what PPO needs; no autograd graph.
 class GaussianLstmEpisode final : public Actor {
  public:
-  GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch,
-                      const at::Tensor& action_low, const at::Tensor& action_high,
-                      const at::Tensor& obs_scale, at::Generator gen);
+  GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch, const at::Tensor& action_low,
+                      const at::Tensor& action_high, const at::Tensor& obs_scale,
+                      at::Generator gen);
   at::Tensor act(const at::Tensor& obs) override;
 
   // Per step, stacked to [B, T, ...]: observations [B, T, obs_dim], pre-squash samples

@@ -2,6 +2,8 @@
 // Gaussian's log-density, the sampling episode against the re-run used by the update, the
 // orthogonal init, and a learning test (a drone learns to reach a box from the terminal
 // robustness reward alone, with no opponent in play).
+#include "trainers/ppo.h"
+
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -9,7 +11,6 @@
 
 #include "envs/scenario.h"
 #include "policies/lstm_policy.h"
-#include "trainers/ppo.h"
 #include "trainers/rollout.h"
 
 namespace stlgame {
@@ -63,15 +64,15 @@ TEST(Ppo, ClippedLossesByHand) {
   EXPECT_NEAR(l.approx_kl, ((0.5 - std::log(1.5)) + (-0.3 - std::log(0.7))) / 2, 1e-12);
 
   o.clip_value_loss = false;  // 0.5 * mean(1, 0.16)
-  EXPECT_NEAR(trainers::ppo_loss(new_lp, old_lp, adv, new_v, old_v, ret, entropy, o)
-                  .value.item<double>(),
-              0.29, 1e-12);
+  EXPECT_NEAR(
+      trainers::ppo_loss(new_lp, old_lp, adv, new_v, old_v, ret, entropy, o).value.item<double>(),
+      0.29, 1e-12);
   // Normalised per minibatch: (1, -1) / std = (0.7071, -0.7071) (unbiased std sqrt 2).
   o.normalize_advantages = true;
   const double a = 1.0 / std::sqrt(2.0);
-  EXPECT_NEAR(trainers::ppo_loss(new_lp, old_lp, adv, new_v, old_v, ret, entropy, o)
-                  .policy.item<double>(),
-              (-1.2 * a + 0.8 * a) / 2, 1e-7);
+  EXPECT_NEAR(
+      trainers::ppo_loss(new_lp, old_lp, adv, new_v, old_v, ret, entropy, o).policy.item<double>(),
+      (-1.2 * a + 0.8 * a) / 2, 1e-7);
 }
 
 TEST(Ppo, SquashedGaussianLogProbIsTheActionDensity) {
@@ -91,8 +92,8 @@ TEST(Ppo, SquashedGaussianLogProbIsTheActionDensity) {
               1e-12);
   // Far in the tail, where 1 - tanh(u)^2 underflows, it stays finite.
   const auto far = torch::tensor({{40.0, -40.0}}, torch::kDouble);
-  EXPECT_TRUE(std::isfinite(
-      policies::squashed_gaussian_log_prob(far, mu, log_std, half).item<double>()));
+  EXPECT_TRUE(
+      std::isfinite(policies::squashed_gaussian_log_prob(far, mu, log_std, half).item<double>()));
 }
 
 envs::Scenario reach_scenario() {
@@ -130,8 +131,8 @@ TEST(Ppo, SamplingEpisodeMatchesTheUpdatesRerun) {
   const envs::Scenario s = reach_scenario();
   const auto opt = torch::TensorOptions().dtype(torch::kDouble);
   at::Generator gen = at::detail::createCPUGenerator(3);
-  const policies::GaussianLstmPolicy policy = policies::GaussianLstmPolicy::orthogonal(
-      {12, 3, 16}, gen, opt, 1.0, 0.5, 1.0, -0.5);
+  const policies::GaussianLstmPolicy policy =
+      policies::GaussianLstmPolicy::orthogonal({12, 3, 16}, gen, opt, 1.0, 0.5, 1.0, -0.5);
   const trainers::ActionSpace space = trainers::action_space(s, opt);
   const policies::LstmStack opp = still_opponent(s).stack.to(opt);
   policies::GaussianLstmEpisode trainee(policy, 6, space.low, space.high, space.obs_scale, gen);

@@ -3,8 +3,8 @@
 // (policies::GaussianLstmPolicy) and the sparse reward of the paper: 0 at every step and
 // the hard robustness rho (ego) or -rho (opponent) at the last one.
 //
-// One BR: repeat { play `episodes_per_update` x (mixture size) episodes against opponents drawn from the
-// fixed mixture (one component per episode, the same rollout() as the gradient method);
+// One BR: repeat { play `episodes_per_update` x (mixture size) episodes against opponents drawn
+// from the fixed mixture (one component per episode, the same rollout() as the gradient method);
 // GAE; `update_epochs` passes of clipped-surrogate updates over minibatches of whole
 // episodes, the LSTM re-run from each episode's initial state; judge the deterministic
 // policy (u = mu) on exact hard robustness against the mixture, keep the best } until the
@@ -75,8 +75,8 @@ struct PpoLoss {
 };
 PpoLoss ppo_loss(const at::Tensor& new_log_prob, const at::Tensor& old_log_prob,
                  const at::Tensor& advantages, const at::Tensor& new_value,
-                 const at::Tensor& old_value, const at::Tensor& returns,
-                 const at::Tensor& entropy, const PpoOptions& options);
+                 const at::Tensor& old_value, const at::Tensor& returns, const at::Tensor& entropy,
+                 const PpoOptions& options);
 
 class PpoBestResponse final : public BestResponseOracle {
  public:

@@ -34,7 +34,7 @@ GaeResult compute_gae(const at::Tensor& rewards, const at::Tensor& values,
   std::vector<at::Tensor> advantages(steps);
   at::Tensor running = at::zeros({rewards.size(0)}, rewards.options());
   for (int64_t t = steps - 1; t >= 0; --t) {
-    const at::Tensor next = t + 1 < steps  ? values.select(1, t + 1)
+    const at::Tensor next = t + 1 < steps          ? values.select(1, t + 1)
                             : next_value.defined() ? next_value
                                                    : at::zeros_like(running);
     const at::Tensor delta = rewards.select(1, t) + gamma * next - values.select(1, t);
@@ -100,7 +100,8 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
   const ActionSpace space = action_space(scenario, options);
   const at::Tensor opp_weights =
       at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble).to(options);
-  const at::Tensor opp_weights_cpu = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
+  const at::Tensor opp_weights_cpu =
+      at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
   const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
 
   BestResponse out;
@@ -141,8 +142,7 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
     at::Tensor obs, u, old_log_prob, old_value, rho;
     {
       at::NoGradGuard no_grad;
-      const at::Tensor rows =
-          at::multinomial(opp_weights_cpu, episodes, /*replacement=*/true, gen);
+      const at::Tensor rows = at::multinomial(opp_weights_cpu, episodes, /*replacement=*/true, gen);
       policies::GaussianLstmEpisode trainee(policy, episodes, space.low, space.high,
                                             space.obs_scale, gen);
       policies::LstmEpisode opp(frozen, rows, false, episodes, space.low, space.high,
@@ -170,10 +170,10 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
         const policies::GaussianEvaluation ev =
             policies::evaluate_episodes(policy, obs.index_select(0, idx), u.index_select(0, idx),
                                         space.low, space.high, space.obs_scale);
-        const PpoLoss loss = ppo_loss(ev.log_prob, old_log_prob.index_select(0, idx),
-                                      gae.advantages.index_select(0, idx), ev.value,
-                                      old_value.index_select(0, idx),
-                                      gae.returns.index_select(0, idx), ev.entropy, o);
+        const PpoLoss loss =
+            ppo_loss(ev.log_prob, old_log_prob.index_select(0, idx),
+                     gae.advantages.index_select(0, idx), ev.value, old_value.index_select(0, idx),
+                     gae.returns.index_select(0, idx), ev.entropy, o);
         if (!std::isfinite(loss.total.item<double>())) {
           throw UserError("PPO BR (" + to_string(req.role) + ") diverged: non-finite loss at " +
                           "update " + std::to_string(update) + "; lower --ppo-lr");
@@ -211,9 +211,8 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
     record("entropy", entropy / n);
     record("approx_kl", kl / n);
     record("clip_fraction", clip_fraction / n);
-    record("explained_variance",
-           returns_var > 0 ? 1.0 - residual.var().item<double>() / returns_var
-                           : std::numeric_limits<double>::quiet_NaN());
+    record("explained_variance", returns_var > 0 ? 1.0 - residual.var().item<double>() / returns_var
+                                                 : std::numeric_limits<double>::quiet_NaN());
     record("lr", lr);
     record("episodes", static_cast<double>(episodes));
     if (req.progress) {

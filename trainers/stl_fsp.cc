@@ -78,8 +78,8 @@ void StlFspProblem::check_loaded_policy(const policies::LstmStack& stack,
                     std::to_string(stack.count()) + " policy(ies) with obs " +
                     std::to_string(got.obs_dim) + ", actions " + std::to_string(got.action_dim) +
                     ", hidden " + std::to_string(got.hidden) + "; the run needs 1 with " +
-                    std::to_string(want.obs_dim) + ", " + std::to_string(want.action_dim) +
-                    ", " + std::to_string(h));
+                    std::to_string(want.obs_dim) + ", " + std::to_string(want.action_dim) + ", " +
+                    std::to_string(h));
   }
   for (const auto& t : stack.parameters()) {
     if (!at::isfinite(t).all().item<bool>()) {
