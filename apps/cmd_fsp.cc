@@ -245,7 +245,7 @@ void run_fsp(FspArgs args) {
   config.validate();
   const envs::Scenario scenario =
       resuming ? envs::load_scenario(dir + "/scenario.yaml") : envs::load_scenario(config.scenario);
-  const auto dtype = config.scalar_type();
+  const auto dtype = scalar_type(config);
   scenario.initial_states(config.init, 1, at::TensorOptions().dtype(dtype));  // range check
   if (!resuming && path_exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' already holds a run; use --resume " + dir + " or a new --out");
@@ -262,7 +262,7 @@ void run_fsp(FspArgs args) {
   // config.yaml last: its presence marks a folder that --resume can continue.
   io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
 
-  const std::unique_ptr<trainers::BestResponseOracle> oracle = config.make_oracle();
+  const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
 
   Progress progress(config.iterations);
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
@@ -337,7 +337,7 @@ void run_exploit(const ExploitArgs& args) {
   const auto rule = run.averaging;
   const std::vector<double> weights = run.average_weights(k);  // the averages of iteration k
 
-  trainers::GradientBrOptions br = config.gradient_options();
+  trainers::GradientBrOptions br = gradient_options(config);
   br.restarts = args.restarts;
   br.epochs = args.epochs;
   br.warm_start = false;  // fresh BRs, from scratch

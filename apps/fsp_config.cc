@@ -6,7 +6,8 @@
 
 #include "stlgame/error.h"
 #include "stlgame/io/yaml_config.h"
-#include "stlgame/stl/robustness.h"
+#include "stlgame/stl/semantics.h"
+#include "trainers/fictitious_play.h"
 
 namespace stlgame::apps {
 namespace {
@@ -118,48 +119,6 @@ void FspConfig::validate() const {
   if (!positive(ppo_max_grad_norm)) throw UserError("--ppo-max-grad-norm must be > 0");
   if (!non_negative(ppo_target_kl)) throw UserError("--ppo-target-kl must be >= 0");
   if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
-}
-
-// The gradient-BR options a run was trained with.
-trainers::GradientBrOptions FspConfig::gradient_options() const {
-  trainers::GradientBrOptions br;
-  br.epochs = epochs;
-  br.lr = lr;
-  br.restarts = restarts;
-  br.warm_start = warm_start;
-  br.train_semantics = {stl::parse_semantics(train_semantics), temperature};
-  br.opponent_samples = opponent_samples;
-  br.hidden = hidden;
-  br.dtype = scalar_type();
-  return br;
-}
-
-// The PPO options a run was trained with; its budget matches the gradient BR's.
-trainers::PpoOptions FspConfig::ppo_options() const {
-  trainers::PpoOptions p;
-  trainers::match_gradient_budget(p, gradient_options());
-  if (ppo_episodes > 0) p.total_episodes = ppo_episodes;
-  p.episodes_per_update = ppo_episodes_per_update;
-  p.update_epochs = ppo_update_epochs;
-  p.minibatches = ppo_minibatches;
-  p.lr = ppo_lr;
-  p.anneal_lr = ppo_anneal_lr;
-  p.gamma = ppo_gamma;
-  p.gae_lambda = ppo_gae_lambda;
-  p.clip = ppo_clip;
-  p.ent_coef = ppo_ent_coef;
-  p.vf_coef = ppo_vf_coef;
-  p.max_grad_norm = ppo_max_grad_norm;
-  p.target_kl = ppo_target_kl;
-  p.init_log_std = ppo_init_log_std;
-  p.hidden = hidden;
-  p.dtype = scalar_type();
-  return p;
-}
-
-std::unique_ptr<trainers::BestResponseOracle> FspConfig::make_oracle() const {
-  if (br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options());
-  return std::make_unique<trainers::GradientBestResponse>(gradient_options());
 }
 
 }  // namespace stlgame::apps

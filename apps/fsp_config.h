@@ -1,14 +1,12 @@
 // Every setting of an FSP run: the one list of fields that `stlgame fsp` writes to
 // RUN/config.yaml and that --resume, `exploit`, `export`, `eval` and the fuzz target read
-// back, with its validation and the trainer options it implies.
+// back, with its validation. Torch-free (the fuzz target links only the readers); the
+// trainers a config implies are built in apps/run_folder.h.
 #pragma once
 
 #include <cstdint>
-#include <memory>
 #include <string>
 
-#include "trainers/best_response.h"
-#include "trainers/ppo.h"
 
 namespace stlgame::apps {
 
@@ -55,13 +53,6 @@ struct FspConfig {
   static FspConfig from_yaml(const std::string& text, const std::string& source);
   // Refuses bad settings before any work starts; each message names the flag.
   void validate() const;
-
-  at::ScalarType scalar_type() const { return dtype == "float64" ? at::kDouble : at::kFloat; }
-  trainers::GradientBrOptions gradient_options() const;
-  // PPO options; the budget matches gradient_options() unless ppo_episodes > 0.
-  trainers::PpoOptions ppo_options() const;
-  // The best-response trainer `br` names.
-  std::unique_ptr<trainers::BestResponseOracle> make_oracle() const;
 };
 
 }  // namespace stlgame::apps

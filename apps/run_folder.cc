@@ -9,11 +9,58 @@
 #include "stlgame/error.h"
 #include "stlgame/io/csv.h"
 #include "stlgame/io/yaml_config.h"
+#include "trainers/ppo.h"
 #include "trainers/stl_fsp.h"
 
 namespace stlgame::apps {
 
 using trainers::Role;
+
+at::ScalarType scalar_type(const FspConfig& c) {
+  return c.dtype == "float64" ? at::kDouble : at::kFloat;
+}
+
+// The gradient-BR options a run was trained with.
+trainers::GradientBrOptions gradient_options(const FspConfig& c) {
+  trainers::GradientBrOptions br;
+  br.epochs = c.epochs;
+  br.lr = c.lr;
+  br.restarts = c.restarts;
+  br.warm_start = c.warm_start;
+  br.train_semantics = {stl::parse_semantics(c.train_semantics), c.temperature};
+  br.opponent_samples = c.opponent_samples;
+  br.hidden = c.hidden;
+  br.dtype = scalar_type(c);
+  return br;
+}
+
+// The PPO options a run was trained with; its budget matches the gradient BR's.
+trainers::PpoOptions ppo_options(const FspConfig& c) {
+  trainers::PpoOptions p;
+  trainers::match_gradient_budget(p, gradient_options(c));
+  if (c.ppo_episodes > 0) p.total_episodes = c.ppo_episodes;
+  p.episodes_per_update = c.ppo_episodes_per_update;
+  p.update_epochs = c.ppo_update_epochs;
+  p.minibatches = c.ppo_minibatches;
+  p.lr = c.ppo_lr;
+  p.anneal_lr = c.ppo_anneal_lr;
+  p.gamma = c.ppo_gamma;
+  p.gae_lambda = c.ppo_gae_lambda;
+  p.clip = c.ppo_clip;
+  p.ent_coef = c.ppo_ent_coef;
+  p.vf_coef = c.ppo_vf_coef;
+  p.max_grad_norm = c.ppo_max_grad_norm;
+  p.target_kl = c.ppo_target_kl;
+  p.init_log_std = c.ppo_init_log_std;
+  p.hidden = c.hidden;
+  p.dtype = scalar_type(c);
+  return p;
+}
+
+std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& c) {
+  if (c.br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options(c));
+  return std::make_unique<trainers::GradientBestResponse>(gradient_options(c));
+}
 
 bool path_exists(const std::string& path) {
   struct stat st {};
@@ -83,7 +130,7 @@ RunFolder RunFolder::open(const std::string& dir) {
   run.init = run.config.init;
   run.seed = run.config.seed;
   run.averaging = trainers::parse_averaging_rule(run.config.averaging);
-  run.br = run.config.gradient_options();
+  run.br = gradient_options(run.config);
   run.scenario = envs::load_scenario(dir + "/scenario.yaml");
   if (!path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");

@@ -13,6 +13,7 @@
 #include <ATen/core/Tensor.h>
 
 #include <nlohmann/json_fwd.hpp>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -21,8 +22,16 @@
 #include "policies/lstm_policy.h"
 #include "trainers/best_response.h"
 #include "trainers/fictitious_play.h"
+#include "trainers/ppo.h"
 
 namespace stlgame::apps {
+
+// The trainers a run's settings imply. The PPO budget matches the gradient BR's unless
+// ppo_episodes > 0 fixes it.
+at::ScalarType scalar_type(const FspConfig& config);
+trainers::GradientBrOptions gradient_options(const FspConfig& config);
+trainers::PpoOptions ppo_options(const FspConfig& config);
+std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config);
 
 // RUN/state.json: the mixture weights and the per-iteration log. Written atomically;
 // read_state checks that the weights match the history (UserError otherwise).

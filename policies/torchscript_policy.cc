@@ -261,6 +261,11 @@ class TorchScriptEpisode final : public Actor {
                         c10::str(a.sizes()) + ", expected [" + std::to_string(n) + ", " +
                         std::to_string(action_dim_) + "]");
       }
+      // A NaN action would pass the clamp below and end as a NaN robustness in the report.
+      if (!at::isfinite(a).all().item<bool>()) {
+        throw UserError("policy file '" + path_ +
+                        "': step returned non-finite actions (NaN or Inf)");
+      }
       g.h = e[1].toTensor();
       g.c = e[2].toTensor();
       if (!out.defined()) {

@@ -36,8 +36,9 @@ set_tests_properties(fsp_resume PROPERTIES TIMEOUT 600)
 # The committed fuzz corpora (crash inputs included) replayed through the fuzz targets'
 # checks without libFuzzer, in every build (the sanitizer build too).
 add_executable(fuzz_replay fuzz/replay_main.cc fuzz/fuzz_spec.cc fuzz/fuzz_csv.cc
-                           fuzz/fuzz_config.cc fuzz/fuzz_scenario.cc)
-target_link_libraries(fuzz_replay PRIVATE stlgame_envs)
+                           fuzz/fuzz_config.cc fuzz/fuzz_scenario.cc
+                           ${PROJECT_SOURCE_DIR}/apps/fsp_config.cc)
+target_link_libraries(fuzz_replay PRIVATE stlgame_trainers)
 stlgame_use_pch(fuzz_replay)
 foreach(target spec csv config scenario)
   add_test(NAME fuzz_replay_${target}

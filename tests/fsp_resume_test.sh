@@ -12,14 +12,18 @@ trap 'rm -rf "$tmp"' EXIT
 args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25 --seed 3 --no-plots
       --plot-samples 2)
 
+t0=$(date +%s.%N)
 "$bin" "${args[@]}" --out "$tmp/whole" >/dev/null 2>"$tmp/whole.log" || { cat "$tmp/whole.log"; exit 1; }
+# The kill moments below are in units of one iteration of this machine (measured on the
+# run above), so that kills land inside iterations on a fast machine and a loaded one.
+unit=$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { print (b - a) / 5 }')
 
 "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>&1 &
 pid=$!
 kills=0
-# 0.4 s lands before the first iteration ends (startup), the others inside iterations.
-for delay in 0.4 1.3 0.9 1.7 1.1 2.2 1.5; do
-  sleep "$delay"
+# 0.4 iterations lands before the first iteration ends (startup), the others inside iterations.
+for factor in 0.4 1.3 0.9 1.7 1.1 2.2 1.5; do
+  sleep "$(awk -v f="$factor" -v u="$unit" 'BEGIN { print f * u }')"
   if kill -0 "$pid" 2>/dev/null; then
     kill -9 "$pid" 2>/dev/null && kills=$((kills + 1))
     wait "$pid" 2>/dev/null
@@ -44,7 +48,7 @@ wait "$pid" || true
 # Finish whatever is left.
 "$bin" --threads 1 fsp --resume "$tmp/killed" --no-plots >/dev/null 2>"$tmp/final.log" \
   || { cat "$tmp/final.log"; exit 1; }
-echo "killed $kills times"
+echo "killed $kills times (one iteration: ${unit} s)"
 echo -n "finished run: "
 /usr/bin/python3 "$checker" "$tmp/killed" --no-tmp || { echo "FAIL: the finished run is incomplete"; exit 1; }
 [ "$kills" -ge 2 ] || { echo "FAIL: the run was not killed often enough to test anything"; exit 1; }

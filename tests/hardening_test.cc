@@ -90,6 +90,12 @@ TEST(FuzzRegression, ConfigStringsMustBeUtf8) {
             std::string::npos);
   io::YamlMap overlong(io::parse_yaml("s: \"\xc0\xaf\"\n", "t.yaml"), "");
   EXPECT_THROW(overlong.string("s"), UserError);
+  // Found next: "scenario: a\rb\r" lost its last carriage return in a write and read.
+  io::YamlMap cr(io::parse_yaml("s: a\rb\r\nt: \"x\\ny\"\nu: \"x\\ty\"\n", "t.yaml"), "");
+  EXPECT_NE(user_error_of([&] { cr.string("s"); }).find("'s' holds a control character"),
+            std::string::npos);
+  EXPECT_EQ(cr.string("t"), "x\ny");
+  EXPECT_EQ(cr.string("u"), "x\ty");
   io::YamlMap good(io::parse_yaml("s: 'Stra\xc3\x9f\xe2\x82\xac'\n", "t.yaml"), "");
   EXPECT_EQ(good.string("s"), "Stra\xc3\x9f\xe2\x82\xac");
 }

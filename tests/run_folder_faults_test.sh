@@ -83,8 +83,11 @@ expect_error "out_is_a_file" "cannot create folder" "$bin" "${args[@]}" --iterat
 # --- 3. Files that cannot be written (file-size limit 0) ---------------------------------
 cp -a "$tmp/good" "$tmp/limited"
 before=$(fingerprint "$tmp/limited")
+# The limit applies to every regular file the process writes, so its stderr goes through a
+# pipe (a cat outside the limit writes it on).
 expect_error "file_size_limit" "File too large" \
-  bash -c 'trap "" XFSZ; ulimit -f 0; exec "$@"' _ "$bin" --threads 1 fsp --resume "$tmp/limited" --iterations 2 --no-plots
+  bash -c 'set -o pipefail; trap "" XFSZ; (ulimit -f 0; exec "$@") 2>&1 >/dev/null | cat >&2' _ \
+  "$bin" --threads 1 fsp --resume "$tmp/limited" --iterations 2 --no-plots
 [ "$(fingerprint "$tmp/limited")" = "$before" ] || { echo "FAIL file_size_limit: the folder changed"; fail=1; }
 "$bin" --threads 1 fsp --resume "$tmp/limited" --iterations 2 --no-plots >/dev/null 2>"$tmp/log" ||
   { echo "FAIL file_size_limit: the resume after the limit failed"; cat "$tmp/log"; fail=1; }

@@ -113,6 +113,15 @@ std::string YamlMap::string(const std::string& key) {
   if (!n.IsScalar()) throw UserError("'" + key_path(key) + "' must be a string");
   std::string value = n.as<std::string>();
   if (!valid_utf8(value)) throw UserError("'" + key_path(key) + "' is not valid UTF-8 text");
+  // Control characters (a carriage return, from "\r" or a bare CR in the file) are not
+  // kept by a write and read of the file either (found by fuzz_config), and no setting
+  // needs them; line breaks and tabs (a block-scalar spec) are kept.
+  for (const char c : value) {
+    const auto u = static_cast<unsigned char>(c);
+    if ((u < 0x20 && u != '\t' && u != '\n') || u == 0x7f) {
+      throw UserError("'" + key_path(key) + "' holds a control character");
+    }
+  }
   return value;
 }
 

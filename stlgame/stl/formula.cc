@@ -14,6 +14,7 @@
 
 #include "stlgame/error.h"
 #include "stlgame/stl/parser.h"
+#include "stlgame/stl/semantics.h"
 
 namespace stlgame::stl {
 namespace {
@@ -535,5 +536,15 @@ std::set<std::string> signals(const Formula& f) {
 std::optional<int64_t> horizon(const Formula& f) { return horizon_of(f.node()); }
 
 int depth(const Formula& f) { return depth_of(f.node()); }
+
+Semantics parse_semantics(const std::string& name) {
+  if (name == "hard") return Semantics::kHard;
+  if (name == "lse") return Semantics::kLse;
+  throw UserError("unknown semantics '" + name + "' (expected 'hard' or 'lse')");
+}
+
+std::string to_string(Semantics semantics) {
+  return semantics == Semantics::kHard ? "hard" : "lse";
+}
 
 }  // namespace stlgame::stl

@@ -31,15 +31,6 @@
 
 namespace stlgame::stl {
 
-Semantics parse_semantics(const std::string& name) {
-  if (name == "hard") return Semantics::kHard;
-  if (name == "lse") return Semantics::kLse;
-  throw UserError("unknown semantics '" + name + "' (expected 'hard' or 'lse')");
-}
-
-std::string to_string(Semantics semantics) {
-  return semantics == Semantics::kHard ? "hard" : "lse";
-}
 
 namespace {
 

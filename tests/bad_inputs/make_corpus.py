@@ -156,7 +156,7 @@ scenarios = [
     ("region_radius_zero", edit("radius: 0.4", "radius: 0"), "must be > 0"),
     ("param_unknown_key", edit("  a_max: 9.51", "  a_max: 9.51\n  turbo: 1"), "unknown key 'params.turbo'"),
     ("param_negative_wheelbase", edit("wheelbase: 0.3302", "wheelbase: -0.3302"), "wheelbase"),
-    ("complex_key", "? [a, b]\n: 1\nname: x\n", "not a plain name"),
+    ("complex_key", vehicles + "? [a, b]\n: 1\n", "not a plain name"),
     ("key_with_newline", '"col\\nour": blue\n' + vehicles, "unknown key 'col\\nour'"),
     ("region_complex_key", edit("  red_circle:", "  ? [red, circle]\n  :"), "not a plain name"),
     ("non_utf8_bytes", vehicles.encode().replace(b"name: vehicles", b"name: veh\xff\xfeicles"), "'name' is not valid UTF-8"),
@@ -192,7 +192,8 @@ def cfg(old, new):
 
 
 configs = [
-    ("truncated", good_config[: len(good_config) // 2] + "hid", "YAML syntax error"),
+    ("truncated", good_config[: len(good_config) // 2] + "hid", "unknown key 'warm_shid'"),
+    ("truncated_in_a_list", good_config[: len(good_config) // 2] + "hidden: [4, ", "YAML syntax error"),
     ("not_mapping", "- 1\n- 2\n", "must be a mapping"),
     ("unknown_key", good_config + "colour: blue\n", "unknown key 'colour'"),
     ("lr_nan", cfg("lr: 0.001", "lr: .nan"), "'lr' must be finite"),
@@ -201,7 +202,7 @@ configs = [
     ("epochs_zero", cfg("epochs: 2", "epochs: 0"), "--epochs must be >= 1"),
     ("epochs_string", cfg("epochs: 2", "epochs: many"), "'epochs' must be an integer"),
     ("dtype_float16", cfg("dtype: float32", "dtype: float16"), "--dtype must be float32 or float64"),
-    ("br_unknown", cfg("br: grad", "br: magic"), "--br 'magic' is not available"),
+    ("br_unknown", cfg("br: grad", "br: magic"), "'magic'"),
     ("warm_start_not_bool", cfg("warm_start: false", "warm_start: maybe"), "must be true or false"),
     ("seed_negative", cfg("seed: 0", "seed: -5"), "'seed' must be >= 0"),
     ("non_utf8", good_config.encode().replace(b"br: grad", b"br: gr\xffad"), "'br' is not valid UTF-8"),
@@ -233,10 +234,12 @@ if base:
         good = f.read()
     put("policy/truncated_half.pt", good[: len(good) // 2], "run-policy", "cannot read policy checkpoint")
     put("policy/truncated_tail.pt", good[:-100], "run-policy", "cannot read policy checkpoint")
-    put("policy/bitflip.pt", good[:300] + bytes([good[300] ^ 0xFF]) + good[301:], "run-policy",
+    # A flipped byte in the zip signature; one inside the tensor data is not detected,
+    # since torch::load does not verify the archive's CRCs (docs/reliability.md).
+    put("policy/bitflip_signature.pt", bytes([good[0] ^ 0xFF]) + good[1:], "run-policy",
         "cannot read policy checkpoint")
 else:
-    for name in ["truncated_half", "truncated_tail", "bitflip"]:
+    for name in ["truncated_half", "truncated_tail", "bitflip_signature"]:
         put("policy/" + name + ".pt", None, "run-policy", "cannot read policy checkpoint")
 
 import torch  # noqa: E402

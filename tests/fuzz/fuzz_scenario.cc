@@ -5,6 +5,7 @@
 // Any input either gives a scenario or throws UserError. An accepted scenario must be
 // consistent: bounds and initial states of the game's sizes, dt > 0, a horizon in range.
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 
 #include <cstddef>
 #include <cstdint>
