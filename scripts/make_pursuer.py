@@ -22,18 +22,19 @@ import torch
 import yaml
 
 
-class VehiclePursuer(torch.nn.Module):
-    def __init__(self, scenario):
+class Pursuer(torch.nn.Module):
+    """The interface attributes and the (unused) recurrent state; subclasses define step()."""
+
+    def __init__(self, scenario, obs_dim: int, action_dim: int, source: str):
         super().__init__()
         self.interface_version = 1
         self.num_policies = 1
-        self.obs_dim = 10
-        self.action_dim = 2
+        self.obs_dim = obs_dim
+        self.action_dim = action_dim
         self.dt = float(scenario["dt"])
         self.scenario = str(scenario["name"])
         self.role = "opp"
-        self.source = "scripts/make_pursuer.py: pure pursuit of the ego"
-        self.steer_max = float(scenario.get("params", {}).get("steer_max", 0.4189))
+        self.source = source
         self.register_buffer("weights", torch.tensor([1.0], dtype=torch.float64))
         bounds = scenario["action_bounds"]
         self.register_buffer("action_low", torch.tensor(bounds["low"], dtype=torch.float64))
@@ -42,6 +43,12 @@ class VehiclePursuer(torch.nn.Module):
     @torch.jit.export
     def initial_state(self, batch: int) -> Tuple[torch.Tensor, torch.Tensor]:
         return torch.zeros(batch, 1), torch.zeros(batch, 1)
+
+
+class VehiclePursuer(Pursuer):
+    def __init__(self, scenario):
+        super().__init__(scenario, 10, 2, "scripts/make_pursuer.py: pure pursuit of the ego")
+        self.steer_max = float(scenario.get("params", {}).get("steer_max", 0.4189))
 
     @torch.jit.export
     def step(self, k: int, obs: torch.Tensor, h: torch.Tensor,
@@ -62,26 +69,10 @@ class VehiclePursuer(torch.nn.Module):
         return a.to(obs.dtype), h, c
 
 
-class DronePursuer(torch.nn.Module):
+class DronePursuer(Pursuer):
     def __init__(self, scenario):
-        super().__init__()
-        self.interface_version = 1
-        self.num_policies = 1
-        self.obs_dim = 12
-        self.action_dim = 3
-        self.dt = float(scenario["dt"])
-        self.scenario = str(scenario["name"])
-        self.role = "opp"
-        self.source = "scripts/make_pursuer.py: PD pursuit of the ego"
-        self.register_buffer("weights", torch.tensor([1.0], dtype=torch.float64))
-        bounds = scenario["action_bounds"]
-        self.register_buffer("action_low", torch.tensor(bounds["low"], dtype=torch.float64))
-        self.register_buffer("action_high", torch.tensor(bounds["high"], dtype=torch.float64))
+        super().__init__(scenario, 12, 3, "scripts/make_pursuer.py: PD pursuit of the ego")
         self.register_buffer("gain", torch.tensor([9.8, -9.8, 2.0], dtype=torch.float64))
-
-    @torch.jit.export
-    def initial_state(self, batch: int) -> Tuple[torch.Tensor, torch.Tensor]:
-        return torch.zeros(batch, 1), torch.zeros(batch, 1)
 
     @torch.jit.export
     def step(self, k: int, obs: torch.Tensor, h: torch.Tensor,
