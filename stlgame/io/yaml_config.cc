@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "stlgame/error.h"
+#include "stlgame/io/utf8.h"
 
 namespace stlgame::io {
 
@@ -73,46 +74,11 @@ int64_t YamlMap::integer(const std::string& key, int64_t fallback) {
   return has(key) ? integer(key) : fallback;
 }
 
-namespace {
-// Well-formed UTF-8 (no overlongs, surrogates or code points above U+10FFFF). yaml-cpp
-// reads other bytes as they are but writes them back as U+FFFD, so a string that is not
-// UTF-8 would change between a run's config.yaml and its --resume (found by fuzz_config).
-bool valid_utf8(const std::string& s) {
-  size_t i = 0;
-  while (i < s.size()) {
-    const auto b0 = static_cast<unsigned char>(s[i]);
-    size_t len = 0;
-    unsigned code = 0, min_code = 0;
-    if (b0 < 0x80) {
-      ++i;
-      continue;
-    } else if (b0 >= 0xC2 && b0 <= 0xDF) {
-      len = 2, code = b0 & 0x1F, min_code = 0x80;
-    } else if (b0 >= 0xE0 && b0 <= 0xEF) {
-      len = 3, code = b0 & 0x0F, min_code = 0x800;
-    } else if (b0 >= 0xF0 && b0 <= 0xF4) {
-      len = 4, code = b0 & 0x07, min_code = 0x10000;
-    } else {
-      return false;
-    }
-    if (i + len > s.size()) return false;
-    for (size_t k = 1; k < len; ++k) {
-      const auto b = static_cast<unsigned char>(s[i + k]);
-      if ((b & 0xC0) != 0x80) return false;
-      code = (code << 6) | (b & 0x3F);
-    }
-    if (code < min_code || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return false;
-    i += len;
-  }
-  return true;
-}
-}  // namespace
-
 std::string YamlMap::string(const std::string& key) {
   const YAML::Node n = required(key);
   if (!n.IsScalar()) throw UserError("'" + key_path(key) + "' must be a string");
   std::string value = n.as<std::string>();
-  if (!valid_utf8(value)) throw UserError("'" + key_path(key) + "' is not valid UTF-8 text");
+  if (!io::valid_utf8(value)) throw UserError("'" + key_path(key) + "' is not valid UTF-8 text");
   // Control characters (a carriage return, from "\r" or a bare CR in the file) are not
   // kept by a write and read of the file either (found by fuzz_config), and no setting
   // needs them; line breaks and tabs (a block-scalar spec) are kept.
@@ -153,8 +119,9 @@ std::vector<double> YamlMap::numbers(const std::string& key) {
 std::string scalar_key(const YAML::Node& key, const std::string& mapping_path) {
   if (key.IsNull()) return "null";  // "~: 1" or ": 1", as yaml-cpp spells it
   if (!key.IsScalar()) {
-    throw UserError((mapping_path.empty() ? std::string("the document") : "'" + mapping_path + "'") +
-                    " has a key that is not a plain name (a list or mapping used as a key)");
+    throw UserError(
+        (mapping_path.empty() ? std::string("the document") : "'" + mapping_path + "'") +
+        " has a key that is not a plain name (a list or mapping used as a key)");
   }
   return key.Scalar();
 }

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "stlgame/error.h"
+#include "stlgame/io/utf8.h"
 
 namespace stlgame::stl {
 namespace {
@@ -64,31 +65,6 @@ struct Token {
   double number = 0.0;
   bool integer = false;  // kNumber written with digits only (valid as an interval bound)
 };
-
-// Length of the well-formed UTF-8 sequence starting at s[i], or 0 if it is malformed.
-size_t utf8_length(const std::string& s, size_t i) {
-  const auto byte = [&](size_t k) { return static_cast<unsigned char>(s[k]); };
-  const unsigned char b0 = byte(i);
-  size_t len = 0;
-  unsigned min_code = 0;
-  unsigned code = 0;
-  if (b0 >= 0xC2 && b0 <= 0xDF) {
-    len = 2, code = b0 & 0x1F, min_code = 0x80;
-  } else if (b0 >= 0xE0 && b0 <= 0xEF) {
-    len = 3, code = b0 & 0x0F, min_code = 0x800;
-  } else if (b0 >= 0xF0 && b0 <= 0xF4) {
-    len = 4, code = b0 & 0x07, min_code = 0x10000;
-  } else {
-    return 0;
-  }
-  if (i + len > s.size()) return 0;
-  for (size_t k = 1; k < len; ++k) {
-    if ((byte(i + k) & 0xC0) != 0x80) return 0;
-    code = (code << 6) | (byte(i + k) & 0x3F);
-  }
-  if (code < min_code || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return 0;
-  return len;
-}
 
 std::string hex_byte(unsigned char b) {
   char buf[8];
@@ -195,7 +171,7 @@ class Lexer {
     }
     const unsigned char c = static_cast<unsigned char>(spec_[pos_]);
     if (c >= 0x80) {
-      const size_t len = utf8_length(spec_, pos_);
+      const size_t len = io::utf8_length(spec_, pos_);
       if (len == 0) fail("invalid UTF-8 byte " + hex_byte(c) + " (specs are ASCII text)", pos_);
       fail(
           "unexpected non-ASCII character '" + spec_.substr(pos_, len) + "' (specs are ASCII text)",
