@@ -80,6 +80,19 @@ expect_error "out_under_a_file" "cannot create folder" "$bin" "${args[@]}" --ite
 expect_error "out_is_a_file" "cannot create folder" "$bin" "${args[@]}" --iterations 1 --out "$tmp/a_file"
 [ -s "$tmp/a_file" ] && { echo "FAIL: the file in the way was written"; fail=1; }
 
+# resume_to_uninterrupted NAME DIR: once the fault is gone, resuming DIR must succeed and
+# reach the uninterrupted run's curve.
+resume_to_uninterrupted() {
+  local name=$1 dir=$2
+  if ! "$bin" --threads 1 fsp --resume "$dir" --iterations 2 --no-plots >/dev/null 2>"$tmp/log"; then
+    echo "FAIL $name: the resume after the fault failed"; cat "$tmp/log"; fail=1
+  elif [ "$(curve "$dir")" = "$(curve "$tmp/good2")" ]; then
+    echo "ok   $name: resumed to the uninterrupted curve"
+  else
+    echo "FAIL $name: resumed curve differs"; fail=1
+  fi
+}
+
 # --- 3. Files that cannot be written (file-size limit 0) ---------------------------------
 cp -a "$tmp/good" "$tmp/limited"
 before=$(fingerprint "$tmp/limited")
@@ -89,13 +102,7 @@ expect_error "file_size_limit" "File too large" \
   bash -c 'set -o pipefail; trap "" XFSZ; (ulimit -f 0; exec "$@") 2>&1 >/dev/null | cat >&2' _ \
   "$bin" --threads 1 fsp --resume "$tmp/limited" --iterations 2 --no-plots
 [ "$(fingerprint "$tmp/limited")" = "$before" ] || { echo "FAIL file_size_limit: the folder changed"; fail=1; }
-"$bin" --threads 1 fsp --resume "$tmp/limited" --iterations 2 --no-plots >/dev/null 2>"$tmp/log" ||
-  { echo "FAIL file_size_limit: the resume after the limit failed"; cat "$tmp/log"; fail=1; }
-if [ "$(curve "$tmp/limited")" = "$(curve "$tmp/good2")" ]; then
-  echo "ok   file_size_limit: resumed to the uninterrupted curve"
-else
-  echo "FAIL file_size_limit: resumed curve differs"; fail=1
-fi
+resume_to_uninterrupted file_size_limit "$tmp/limited"
 
 # --- 4. A full disk (tmpfs) ------------------------------------------------------------
 mkdir -p "$tmp/mnt"
@@ -108,13 +115,7 @@ if mount -t tmpfs -o size=1m tmpfs "$tmp/mnt" 2>/dev/null; then
   [ "$(fingerprint "$mnt/run")" = "$before" ] || { echo "FAIL disk_full: the folder changed"; fail=1; }
   "${checker[@]}" "$mnt/run" --no-tmp || fail=1
   rm -f "$mnt/filler"
-  "$bin" --threads 1 fsp --resume "$mnt/run" --iterations 2 --no-plots >/dev/null 2>"$tmp/log" ||
-    { echo "FAIL disk_full: the resume with space back failed"; cat "$tmp/log"; fail=1; }
-  if [ "$(curve "$mnt/run")" = "$(curve "$tmp/good2")" ]; then
-    echo "ok   disk_full: resumed to the uninterrupted curve"
-  else
-    echo "FAIL disk_full: resumed curve differs"; fail=1
-  fi
+  resume_to_uninterrupted disk_full "$mnt/run"
 else
   echo "note: mount -t tmpfs is not permitted here; the full-disk case is skipped"
 fi
