@@ -325,8 +325,8 @@ void run_exploit(const ExploitArgs& args) {
   const RunFolder run = RunFolder::open(dir);
   const FspConfig& config = run.config;
   const envs::Scenario& scenario = run.scenario;
-  const trainers::FspState state = read_state(dir);
-  const int done = run.done;
+  const trainers::FspState& state = run.state;
+  const int done = run.done();
   const int k = args.iteration < 0 ? done : args.iteration;
   if (k < 0 || k > done) {
     throw UserError("--iteration " + std::to_string(args.iteration) +

@@ -135,16 +135,13 @@ RunFolder RunFolder::open(const std::string& dir) {
   if (!path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");
   }
-  const trainers::FspState state = read_state(dir);
-  run.ego_weights = state.ego_weights;
-  run.opp_weights = state.opp_weights;
-  run.done = state.next_iteration();
+  run.state = read_state(dir);
   return run;
 }
 
 std::vector<double> RunFolder::average_weights(int k) const {
-  STLGAME_CHECK(k >= 0 && k <= done, "iteration within the run");
-  if (k == done) return ego_weights;  // both players share the rule, hence the weights
+  STLGAME_CHECK(k >= 0 && k <= done(), "iteration within the run");
+  if (k == done()) return state.ego_weights;  // both players share the rule, hence the weights
   std::vector<double> weights{1.0};
   for (int j = 0; j < k; ++j) weights = trainers::updated_weights(weights, j, averaging);
   return weights;
@@ -199,10 +196,10 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
 
 policies::MixturePolicy select_policy(const RunFolder& run, Role role, const RunSelection& sel,
                                       at::TensorOptions options, const std::string& what) {
-  const std::string range = "the run '" + run.dir + "' has " + std::to_string(run.done) +
-                            " finished iterations, so policies 0.." + std::to_string(run.done);
+  const std::string range = "the run '" + run.dir + "' has " + std::to_string(run.done()) +
+                            " finished iterations, so policies 0.." + std::to_string(run.done());
   auto check = [&](int k, const char* name) {
-    if (k < 0 || k > run.done) {
+    if (k < 0 || k > run.done()) {
       throw UserError(what + ": " + name + " " + std::to_string(k) + " is out of range: " + range);
     }
   };
@@ -210,7 +207,7 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
   std::vector<double> weights;
   switch (sel.kind) {
     case RunSelection::Kind::kAverage: {
-      const int k = sel.first < 0 ? run.done : sel.first;
+      const int k = sel.first < 0 ? run.done() : sel.first;
       check(k, "iteration");
       weights = run.average_weights(k);
       for (int i = 0; i <= k; ++i) parts.push_back(run.policy(role, i, options));
@@ -237,7 +234,7 @@ std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {
   std::string s = run.dir + ":" + sel.text + " (" + trainers::to_string(role);
   switch (sel.kind) {
     case RunSelection::Kind::kAverage:
-      s += ", the average of iteration " + std::to_string(sel.first < 0 ? run.done : sel.first);
+      s += ", the average of iteration " + std::to_string(sel.first < 0 ? run.done() : sel.first);
       break;
     case RunSelection::Kind::kBestResponse:
       s += sel.first == 0 ? ", the initial random policy"

@@ -48,8 +48,8 @@ struct RunFolder {
   uint64_t seed = 0;
   trainers::AveragingRule averaging = trainers::AveragingRule::kUniform;
   trainers::GradientBrOptions br;  // the gradient-BR settings the run trained with
-  int done = 0;                    // finished iterations; the population has done + 1 entries
-  std::vector<double> ego_weights, opp_weights;  // the final averages
+  trainers::FspState state;  // RUN/state.json: the final averages and the per-iteration log
+  int done() const { return state.next_iteration(); }  // finished iterations
 
   // UserError if `dir` is not a run folder or its files do not read.
   static RunFolder open(const std::string& dir);
