@@ -12,8 +12,8 @@
 
 #include <ATen/core/Tensor.h>
 
-#include <nlohmann/json_fwd.hpp>
 #include <memory>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
 
@@ -48,7 +48,7 @@ struct RunFolder {
   uint64_t seed = 0;
   trainers::AveragingRule averaging = trainers::AveragingRule::kUniform;
   trainers::GradientBrOptions br;  // the gradient-BR settings the run trained with
-  trainers::FspState state;  // RUN/state.json: the final averages and the per-iteration log
+  trainers::FspState state;        // RUN/state.json: the final averages and the per-iteration log
   int done() const { return state.next_iteration(); }  // finished iterations
 
   // UserError if `dir` is not a run folder or its files do not read.
