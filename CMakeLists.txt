@@ -60,6 +60,7 @@ add_library(stlgame_core
   stlgame/stl/temporal_kernels.cc
   stlgame/io/csv.cc
   stlgame/io/yaml_config.cc
+  stlgame/threads.cc
 )
 
 add_library(stlgame_envs
@@ -73,7 +74,12 @@ add_library(stlgame_policies
   policies/lstm_policy.cc
   policies/torchscript_policy.cc
   policies/actor_wrappers.cc
+  policies/lstm_cell_kernels.cc
 )
+# Torch-free loops: no PCH, and -fno-trapping-math so that the clamps inside them do not
+# stop GCC from vectorising (policies/lstm_cell_kernels.cc).
+set_source_files_properties(policies/lstm_cell_kernels.cc PROPERTIES
+  COMPILE_OPTIONS "-fno-trapping-math" SKIP_PRECOMPILE_HEADERS ON)
 target_link_libraries(stlgame_policies PUBLIC stlgame_envs)
 stlgame_use_pch(stlgame_policies)
 
@@ -86,6 +92,14 @@ add_library(stlgame_trainers
 )
 target_link_libraries(stlgame_trainers PUBLIC stlgame_policies)
 stlgame_use_pch(stlgame_trainers)
+# The STL kernels split rows with at::parallel_for, an inline template that forks only in
+# translation units compiled with OpenMP (docs/benchmarks.md, "Threads"). The PCH is built
+# without -fopenmp, so this one file does not use it.
+find_package(OpenMP REQUIRED)
+set_source_files_properties(stlgame/stl/temporal_kernels.cc PROPERTIES
+  COMPILE_OPTIONS "${OpenMP_CXX_FLAGS}" SKIP_PRECOMPILE_HEADERS ON)
+# Link libgomp only: the imported target would add -fopenmp to every dependent file.
+target_link_libraries(stlgame_core PUBLIC ${OpenMP_CXX_LIBRARIES})
 target_include_directories(stlgame_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stlgame_core PUBLIC ${STLGAME_DEPS})
 stlgame_use_pch(stlgame_core)

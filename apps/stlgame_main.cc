@@ -1,13 +1,12 @@
 // Entry point of the `stlgame` executable: global flags, subcommand dispatch, and the one
 // place where user errors become exit code 2.
-#include <ATen/Parallel.h>
-
 #include <CLI/CLI.hpp>
 #include <iostream>
 #include <thread>
 
 #include "apps/commands.h"
 #include "stlgame/error.h"
+#include "stlgame/threads.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"stlgame: Signal Temporal Logic games solved by fictitious self-play"};
@@ -16,7 +15,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "intra-op (OpenMP/BLAS) threads; default: number of cores")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
-  app.parse_complete_callback([&threads]() { at::set_num_threads(threads); });
+  app.parse_complete_callback([&threads]() { stlgame::set_compute_threads(threads); });
   stlgame::apps::register_stl_command(app);
   stlgame::apps::register_fsp_command(app);
   stlgame::apps::register_exploit_command(app);

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "envs/scenario.h"
+#include "stlgame/threads.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
 
@@ -74,7 +75,11 @@ void BM_FspIteration(benchmark::State& state, const std::string& game, int compo
     trainers::BrRequest e{&s, 1, trainers::Role::kEgo, &opp, 1, std::nullopt, {}};
     trainers::BrRequest o{&s, 1, trainers::Role::kOpp, &ego, 2, std::nullopt, {}};
     trainers::BestResponse a, b;
-    std::thread worker([&]() { b = oracle.train(o); });
+    const ScopedThreadSplit split(2);  // as trainers/stl_fsp.cc does
+    std::thread worker([&]() {
+      split.enter_worker();
+      b = oracle.train(o);
+    });
     a = oracle.train(e);
     worker.join();
     benchmark::DoNotOptimize(a.value + b.value);
@@ -99,4 +104,12 @@ BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts4, std::string("drones"), 
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // The same thread setting as `stlgame` with its default --threads (all cores).
+  stlgame::set_compute_threads(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

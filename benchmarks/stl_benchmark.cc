@@ -1,10 +1,16 @@
 // Robustness forward + backward at B = 256, T in {128, 512, 2048}, for the four formulas
 // of docs/benchmarks.md, under hard and LSE semantics. Run: build/benchmarks/stl_benchmark
+// (threads: all cores, or STLGAME_THREADS=n).
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <cstdlib>
+#include <thread>
+
 #include "stlgame/stl/parser.h"
 #include "stlgame/stl/robustness.h"
+#include "stlgame/threads.h"
 
 namespace {
 
@@ -39,4 +45,15 @@ BENCHMARK(BM_Robustness)
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // Threads as `stlgame --threads` sets them; default all cores, or STLGAME_THREADS.
+  const char* env = std::getenv("STLGAME_THREADS");
+  stlgame::set_compute_threads(
+      env ? std::max(1, std::atoi(env))
+          : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

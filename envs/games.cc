@@ -1,7 +1,11 @@
 // The game registry and the two benchmark games.
 #include <ATen/ATen.h>
+#include <ATen/Dispatch.h>
+#include <torch/csrc/autograd/custom_function.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <mutex>
 #include <set>
@@ -10,6 +14,7 @@
 #include "envs/game.h"
 #include "envs/vehicles.h"
 #include "stlgame/error.h"
+#include "stlgame/fused.h"
 #include "stlgame/io/yaml_config.h"
 
 namespace stlgame::envs {
@@ -98,14 +103,133 @@ at::Tensor f_acc(const at::Tensor& v, const at::Tensor& a_long, const VehiclePar
                    at::minimum(at::clamp_min(a_long, -p.a_max), a_limit));
 }
 
-at::Tensor vehicle_step(const at::Tensor& state, const at::Tensor& action, const VehicleParams& p,
-                        double dt) {
+namespace {
+
+at::Tensor vehicle_step_tensor_ops(const at::Tensor& state, const at::Tensor& action,
+                                   const VehicleParams& p, double dt) {
   const at::Tensor delta = state.select(1, 2), v = state.select(1, 3), psi = state.select(1, 4);
   const at::Tensor derivative =
       at::stack({v * at::cos(psi), v * at::sin(psi), f_steer(delta, action.select(1, 0), p),
                  f_acc(v, action.select(1, 1), p), v * at::tan(delta) / p.wheelbase},
                 1);  // [B, 5]
   return state + dt * derivative;
+}
+
+// The fused step: the ~40 ops above as one autograd node, with the derivatives those ops
+// give (including their conventions at the kinks: at::clamp passes the gradient on the
+// closed interval, at::minimum splits it at a tie), in double arithmetic.
+class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction> {
+ public:
+  static at::Tensor forward(torch::autograd::AutogradContext* ctx, const at::Tensor& state_in,
+                            const at::Tensor& action_in, const VehicleParams& p, double dt) {
+    const at::Tensor state = state_in.contiguous(), action = action_in.contiguous();
+    at::Tensor next = at::empty_like(state);
+    AT_DISPATCH_FLOATING_TYPES(state.scalar_type(), "vehicle_step_forward", [&] {
+      const scalar_t* s = state.data_ptr<scalar_t>();
+      const scalar_t* a = action.data_ptr<scalar_t>();
+      scalar_t* out = next.data_ptr<scalar_t>();
+      for (int64_t r = 0, n = state.size(0); r < n; ++r, s += 5, a += 2, out += 5) {
+        const double delta = s[2], v = s[3], psi = s[4];
+        out[0] = static_cast<scalar_t>(s[0] + dt * v * std::cos(psi));
+        out[1] = static_cast<scalar_t>(s[1] + dt * v * std::sin(psi));
+        out[2] = static_cast<scalar_t>(delta + dt * steer(s[2], a[0], p).value);
+        out[3] = static_cast<scalar_t>(v + dt * acc(s[3], a[1], p).value);
+        out[4] = static_cast<scalar_t>(psi + dt * v * std::tan(delta) / p.wheelbase);
+      }
+    });
+    ctx->save_for_backward({state, action});
+    ctx->saved_data["dt"] = dt;
+    ctx->saved_data["p"] = std::vector<double>{p.wheelbase,      p.steer_min,      p.steer_max,
+                                               p.steer_rate_min, p.steer_rate_max, p.v_min,
+                                               p.v_max,          p.v_switch,       p.a_max};
+    return next;
+  }
+
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grads) {
+    TORCH_CHECK(!at::GradMode::is_enabled(), "the fused vehicle step has no double backward");
+    const auto saved = ctx->get_saved_variables();
+    const at::Tensor &state = saved[0], &action = saved[1];
+    const double dt = ctx->saved_data["dt"].toDouble();
+    const auto pv = ctx->saved_data["p"].toDoubleVector();
+    const VehicleParams p{pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6], pv[7], pv[8]};
+    const at::Tensor g = grads[0].contiguous();
+    at::Tensor d_state = at::empty_like(state), d_action = at::empty_like(action);
+    AT_DISPATCH_FLOATING_TYPES(state.scalar_type(), "vehicle_step_backward", [&] {
+      const scalar_t* s = state.data_ptr<scalar_t>();
+      const scalar_t* a = action.data_ptr<scalar_t>();
+      const scalar_t* gr = g.data_ptr<scalar_t>();
+      scalar_t* ds = d_state.data_ptr<scalar_t>();
+      scalar_t* da = d_action.data_ptr<scalar_t>();
+      for (int64_t r = 0, n = state.size(0); r < n;
+           ++r, s += 5, a += 2, gr += 5, ds += 5, da += 2) {
+        const double delta = s[2], v = s[3], psi = s[4];
+        const double c = std::cos(psi), sn = std::sin(psi), tn = std::tan(delta);
+        const Derivative st = steer(s[2], a[0], p), ac = acc(s[3], a[1], p);
+        ds[0] = gr[0];
+        ds[1] = gr[1];
+        ds[2] = static_cast<scalar_t>(gr[2] + gr[4] * dt * v * (1.0 + tn * tn) / p.wheelbase);
+        ds[3] =
+            static_cast<scalar_t>(gr[0] * dt * c + gr[1] * dt * sn +
+                                  gr[3] * (1.0 + dt * ac.d_state) + gr[4] * dt * tn / p.wheelbase);
+        ds[4] = static_cast<scalar_t>(gr[4] - gr[0] * dt * v * sn + gr[1] * dt * v * c);
+        da[0] = static_cast<scalar_t>(gr[2] * dt * st.d_input);
+        da[1] = static_cast<scalar_t>(gr[3] * dt * ac.d_input);
+      }
+    });
+    return {d_state, d_action, at::Tensor(), at::Tensor()};
+  }
+
+ private:
+  // A constraint function's value and its partial derivatives, as the tensor ops give them.
+  // Comparisons and the limit are in the data's precision T with the parameters rounded to
+  // T, as a T tensor compared with a double scalar is, so that every branch and kink is
+  // decided as in the tensor-op path.
+  struct Derivative {
+    double value, d_state, d_input;
+  };
+
+  template <typename T>
+  static Derivative steer(T delta, T v_delta, const VehicleParams& p) {
+    const T lo = static_cast<T>(p.steer_min), hi = static_cast<T>(p.steer_max);
+    const T rate_lo = static_cast<T>(p.steer_rate_min), rate_hi = static_cast<T>(p.steer_rate_max);
+    const bool blocked = (delta <= lo && v_delta <= 0) || (delta >= hi && v_delta >= 0);
+    if (blocked) return {0.0, 0.0, 0.0};
+    const bool inside = v_delta >= rate_lo && v_delta <= rate_hi;
+    return {static_cast<double>(std::clamp(v_delta, rate_lo, rate_hi)), 0.0, inside ? 1.0 : 0.0};
+  }
+
+  template <typename T>
+  static Derivative acc(T v, T a_long, const VehicleParams& p) {
+    const bool blocked = (v <= static_cast<T>(p.v_min) && a_long <= 0) ||
+                         (v >= static_cast<T>(p.v_max) && a_long >= 0);
+    if (blocked) return {0.0, 0.0, 0.0};
+    const T v_switch = static_cast<T>(p.v_switch), a_max = static_cast<T>(p.a_max);
+    const bool above = v >= v_switch;
+    const T m = above ? v : v_switch;
+    const T limit = static_cast<T>(p.a_max * p.v_switch) / m;
+    const double d_limit = above ? -static_cast<double>(limit) / m : 0.0;  // d limit / d v
+    const T u = std::max(a_long, static_cast<T>(-a_max));
+    const double d_u = a_long >= -a_max ? 1.0 : 0.0;
+    const double to_u = u < limit ? 1.0 : (u == limit ? 0.5 : 0.0);  // at::minimum's split
+    const double to_limit = limit < u ? 1.0 : (u == limit ? 0.5 : 0.0);
+    return {static_cast<double>(std::min(u, limit)), to_limit * d_limit, to_u * d_u};
+  }
+};
+
+bool fused_vehicle_step(const at::Tensor& state, const at::Tensor& action) {
+  return !tensor_op_fallback_forced() && state.device().is_cpu() &&
+         state.layout() == at::kStrided && state.dim() == 2 && state.size(1) == 5 &&
+         (state.scalar_type() == at::kFloat || state.scalar_type() == at::kDouble) &&
+         action.scalar_type() == state.scalar_type() && action.device().is_cpu();
+}
+
+}  // namespace
+
+at::Tensor vehicle_step(const at::Tensor& state, const at::Tensor& action, const VehicleParams& p,
+                        double dt) {
+  if (fused_vehicle_step(state, action)) return VehicleStepFunction::apply(state, action, p, dt);
+  return vehicle_step_tensor_ops(state, action, p, dt);
 }
 
 namespace {
@@ -122,7 +246,11 @@ class VehiclesGame final : public Game {
   std::pair<at::Tensor, at::Tensor> step(const at::Tensor& s_ego, const at::Tensor& s_opp,
                                          const at::Tensor& a_ego,
                                          const at::Tensor& a_opp) const override {
-    // Both cars share one batched step: half the ops of stepping each on its own.
+    // The fused step is one node per car; the tensor-op step is batched over both cars,
+    // half the ops of stepping each on its own.
+    if (fused_vehicle_step(s_ego, a_ego)) {
+      return {vehicle_step(s_ego, a_ego, p_, dt_), vehicle_step(s_opp, a_opp, p_, dt_)};
+    }
     const int64_t b = s_ego.size(0);
     const at::Tensor next =
         vehicle_step(at::cat({s_ego, s_opp}, 0), at::cat({a_ego, a_opp}, 0), p_, dt_);

@@ -26,7 +26,9 @@ struct VehicleParams {
 at::Tensor f_steer(const at::Tensor& delta, const at::Tensor& v_delta, const VehicleParams& p);
 // CommonRoad acceleration constraint, elementwise on tensors.
 at::Tensor f_acc(const at::Tensor& v, const at::Tensor& a_long, const VehicleParams& p);
-// One explicit-Euler step of one vehicle: [B, 5], [B, 2] -> [B, 5].
+// One explicit-Euler step of one vehicle: [B, 5], [B, 2] -> [B, 5]. On CPU it is one fused
+// autograd node with hand-written derivatives (those the tensor ops give); elsewhere, or
+// under a ScopedTensorOpFallback (stlgame/fused.h), the tensor ops of f_steer / f_acc.
 at::Tensor vehicle_step(const at::Tensor& state, const at::Tensor& action, const VehicleParams& p,
                         double dt);
 

@@ -1,14 +1,78 @@
 #include "policies/lstm_policy.h"
 
 #include <ATen/ATen.h>
+#include <ATen/Dispatch.h>
+#include <torch/csrc/autograd/custom_function.h>
 #include <torch/serialize.h>
 
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 
+#include "policies/lstm_cell_kernels.h"
 #include "stlgame/error.h"
+#include "stlgame/fused.h"
 
 namespace stlgame::policies {
+namespace {
+
+// ---------------------------------------------------------------------------------
+// The fused LSTM cell: one autograd node instead of the 10 ops (and 10 backward nodes) of
+// chunk / sigmoid / tanh / mul / add. The loops are in policies/lstm_cell_kernels.cc.
+
+class LstmCellFunction : public torch::autograd::Function<LstmCellFunction> {
+ public:
+  static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx,
+                                                const at::Tensor& gates_in,
+                                                const at::Tensor& c_in) {
+    const at::Tensor gates = gates_in.contiguous(), c = c_in.contiguous();
+    const int64_t n = c.size(0), hidden = c.size(1);
+    at::Tensor act = at::empty_like(gates), c_next = at::empty_like(c), tanh_c = at::empty_like(c),
+               h_next = at::empty_like(c);
+    AT_DISPATCH_FLOATING_TYPES(gates.scalar_type(), "lstm_cell_forward", [&] {
+      kernels::lstm_cell_forward(gates.data_ptr<scalar_t>(), c.data_ptr<scalar_t>(), n, hidden,
+                                 act.data_ptr<scalar_t>(), c_next.data_ptr<scalar_t>(),
+                                 tanh_c.data_ptr<scalar_t>(), h_next.data_ptr<scalar_t>());
+    });
+    ctx->save_for_backward({act, c, tanh_c});
+    return {h_next, c_next};
+  }
+
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grads) {
+    TORCH_CHECK(!at::GradMode::is_enabled(), "the fused LSTM cell has no double backward");
+    const auto saved = ctx->get_saved_variables();
+    const at::Tensor &act = saved[0], &c = saved[1], &tanh_c = saved[2];
+    // An output no gradient reached (the last step's c) comes as an undefined tensor.
+    const at::Tensor dh = grads[0].defined() ? grads[0].contiguous() : at::zeros_like(c);
+    const at::Tensor dc_next = grads[1].defined() ? grads[1].contiguous() : at::zeros_like(c);
+    const int64_t n = c.size(0), hidden = c.size(1);
+    at::Tensor dgates = at::empty_like(act), dc = at::empty_like(c);
+    AT_DISPATCH_FLOATING_TYPES(act.scalar_type(), "lstm_cell_backward", [&] {
+      kernels::lstm_cell_backward(act.data_ptr<scalar_t>(), c.data_ptr<scalar_t>(),
+                                  tanh_c.data_ptr<scalar_t>(), dh.data_ptr<scalar_t>(),
+                                  dc_next.data_ptr<scalar_t>(), n, hidden,
+                                  dgates.data_ptr<scalar_t>(), dc.data_ptr<scalar_t>());
+    });
+    return {dgates, dc};
+  }
+};
+
+}  // namespace
+
+std::pair<at::Tensor, at::Tensor> lstm_cell(const at::Tensor& gates, const at::Tensor& c) {
+  const bool fused = !tensor_op_fallback_forced() && gates.device().is_cpu() &&
+                     gates.layout() == at::kStrided &&
+                     (gates.scalar_type() == at::kFloat || gates.scalar_type() == at::kDouble) &&
+                     c.scalar_type() == gates.scalar_type();
+  if (fused) {
+    auto out = LstmCellFunction::apply(gates, c);
+    return {out[0], out[1]};
+  }
+  const auto g = gates.chunk(4, 1);
+  const at::Tensor c_next = at::sigmoid(g[1]) * c + at::sigmoid(g[0]) * at::tanh(g[2]);
+  return {at::sigmoid(g[3]) * at::tanh(c_next), c_next};
+}
 
 LstmShape LstmStack::shape() const {
   LstmShape s;
@@ -156,10 +220,8 @@ at::Tensor LstmEpisode::linear(const at::Tensor& x, const at::Tensor& w,
 
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
   const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);  // [B, in]
-  const auto g = linear(z, w_, b_).chunk(4, 1);             // gates [B, 4H]
-  c_ = at::sigmoid(g[1]) * c_ + at::sigmoid(g[0]) * at::tanh(g[2]);
-  h_ = at::sigmoid(g[3]) * at::tanh(c_);
-  return linear(h_, hw_, hb_);  // [B, m]
+  std::tie(h_, c_) = lstm_cell(linear(z, w_, b_), c_);      // gates [B, 4H]
+  return linear(h_, hw_, hb_);                              // [B, m]
 }
 
 // ---------------------------------------------------------------------------------

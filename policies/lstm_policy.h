@@ -13,6 +13,7 @@
 #include <ATen/core/Tensor.h>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "policies/actor.h"
@@ -53,6 +54,12 @@ struct LstmStack {
   void save(const std::string& path) const;
   static LstmStack load(const std::string& path, at::TensorOptions options);
 };
+
+// One LSTM step from pre-activation gates [B, 4H] (input, forget, cell, output) and the
+// cell state c [B, H]: c' = sigmoid(f) c + sigmoid(i) tanh(g), h' = sigmoid(o) tanh(c').
+// Returns (h', c'). On CPU it is one fused autograd node with a hand-written backward;
+// elsewhere, or under a ScopedTensorOpFallback (stlgame/fused.h), plain tensor ops.
+std::pair<at::Tensor, at::Tensor> lstm_cell(const at::Tensor& gates, const at::Tensor& c);
 
 // The per-episode state of a batch of rows, each row playing one component of a stack.
 class LstmEpisode final : public Actor {

@@ -6,15 +6,19 @@
 #include <torch/torch.h>
 #include <yaml-cpp/yaml.h>
 
+#include <array>
 #include <cmath>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <sstream>
 
 #include "envs/drones.h"
 #include "envs/scenario.h"
 #include "envs/vehicles.h"
+#include "policies/lstm_policy.h"
 #include "stlgame/error.h"
+#include "stlgame/fused.h"
 #include "stlgame/io/csv.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
@@ -233,6 +237,95 @@ TEST(Rollout, BlockAndPerRowPoliciesAgree) {
   EXPECT_TRUE(torch::allclose(tiles.ego_traj, tile_rows.ego_traj, 1e-12, 1e-12));
   // Different components really act differently.
   EXPECT_FALSE(torch::allclose(blocks.ego_traj[0], blocks.ego_traj[2]));
+}
+
+// The fused CPU kernels (stlgame/fused.h) against the tensor ops they replace: values and
+// gradients, for random inputs and for every constraint branch and kink of the vehicle.
+struct ValueAndGrads {
+  std::vector<torch::Tensor> values, grads;
+};
+
+template <typename F>
+ValueAndGrads run_both_ways(const std::vector<torch::Tensor>& inputs, const F& f, bool fallback,
+                            int seed) {
+  std::vector<torch::Tensor> leaves;
+  for (const auto& x : inputs) leaves.push_back(x.detach().clone().requires_grad_(true));
+  std::optional<ScopedTensorOpFallback> guard;
+  if (fallback) guard.emplace();
+  const std::vector<torch::Tensor> out = f(leaves);
+  torch::manual_seed(seed);
+  torch::Tensor loss = torch::zeros({}, inputs[0].options());
+  for (const auto& y : out) loss = loss + (y * torch::randn_like(y)).sum();
+  loss.backward();
+  ValueAndGrads r;
+  for (const auto& y : out) r.values.push_back(y.detach());
+  for (const auto& x : leaves) r.grads.push_back(x.grad());
+  return r;
+}
+
+template <typename F>
+void expect_fused_matches_tensor_ops(const std::vector<torch::Tensor>& inputs, const F& f,
+                                     double tol) {
+  const ValueAndGrads fused = run_both_ways(inputs, f, false, 5);
+  const ValueAndGrads ops = run_both_ways(inputs, f, true, 5);
+  for (size_t i = 0; i < fused.values.size(); ++i) {
+    EXPECT_TRUE(torch::allclose(fused.values[i], ops.values[i], tol, tol)) << "value " << i;
+  }
+  for (size_t i = 0; i < fused.grads.size(); ++i) {
+    ASSERT_TRUE(fused.grads[i].defined() && ops.grads[i].defined()) << "grad " << i;
+    EXPECT_TRUE(torch::allclose(fused.grads[i], ops.grads[i], tol, tol))
+        << "grad " << i << "\n"
+        << (fused.grads[i] - ops.grads[i]).abs().max();
+  }
+}
+
+TEST(FusedKernels, VehicleStepMatchesTensorOps) {
+  // Every branch: free, rate clamped both ways, steering blocked at both limits and free
+  // there when turning back; acceleration free, clamped to -a_max, limited above v_switch,
+  // the tie u == limit at v = v_switch (at::minimum splits the gradient), blocked at v_max
+  // and v_min, and v = 0; then random states.
+  const std::vector<std::array<double, 7>> cases = {
+      {0.0, 0.0, 0.1, 1.0, 0.5, 1.0, 2.0},     {1.0, -2.0, 0.0, 3.0, -2.0, 5.0, -12.0},
+      {0.0, 0.0, 0.0, 1.0, 0.0, -5.0, 12.0},   {0.0, 0.0, 0.4189, 10.0, 1.0, 1.0, 9.0},
+      {0.0, 0.0, 0.4189, 2.0, 1.0, -1.0, 1.0}, {0.0, 0.0, -0.4189, 2.0, 1.0, -1.0, 1.0},
+      {0.0, 0.0, -0.4189, 2.0, 1.0, 2.0, 1.0}, {0.0, 0.0, 0.2, 7.319, 3.0, 0.0, 9.51},
+      {0.0, 0.0, 0.2, 20.0, 3.0, 0.0, 1.0},    {0.0, 0.0, 0.2, 20.0, 3.0, 0.0, -1.0},
+      {0.0, 0.0, 0.2, -5.0, 3.0, 0.0, -1.0},   {0.0, 0.0, 0.2, 0.0, 3.0, 0.0, 1.0},
+  };
+  std::vector<double> state, action;
+  for (const auto& c : cases) {
+    state.insert(state.end(), c.begin(), c.begin() + 5);
+    action.insert(action.end(), c.begin() + 5, c.end());
+  }
+  const int64_t n = static_cast<int64_t>(cases.size());
+  torch::manual_seed(3);
+  const auto random_state = torch::randn({64, 5}, torch::kDouble) * 3;
+  const auto random_action = torch::randn({64, 2}, torch::kDouble) * 6;
+  const auto s = torch::cat({torch::tensor(state, torch::kDouble).view({n, 5}), random_state});
+  const auto a = torch::cat({torch::tensor(action, torch::kDouble).view({n, 2}), random_action});
+  const auto step = [](const std::vector<torch::Tensor>& x) {
+    return std::vector<torch::Tensor>{envs::vehicle_step(x[0], x[1], kCar, 0.1)};
+  };
+  expect_fused_matches_tensor_ops({s, a}, step, 1e-12);
+  expect_fused_matches_tensor_ops({s.to(torch::kFloat), a.to(torch::kFloat)}, step, 1e-5);
+}
+
+TEST(FusedKernels, LstmCellMatchesTensorOps) {
+  torch::manual_seed(4);
+  auto gates = torch::randn({7, 4 * 5}, torch::kDouble) * 3;
+  gates[0][0] = 60.0;  // saturated gates: sigmoid/tanh at the ends of their range
+  gates[1][12] = -800.0;
+  const auto c = torch::randn({7, 5}, torch::kDouble);
+  const auto both = [](const std::vector<torch::Tensor>& x) {
+    auto [h, c_next] = policies::lstm_cell(x[0], x[1]);
+    return std::vector<torch::Tensor>{h, c_next};
+  };
+  const auto h_only = [](const std::vector<torch::Tensor>& x) {  // c' reaches no loss
+    return std::vector<torch::Tensor>{policies::lstm_cell(x[0], x[1]).first};
+  };
+  expect_fused_matches_tensor_ops({gates, c}, both, 1e-12);
+  expect_fused_matches_tensor_ops({gates, c}, h_only, 1e-12);
+  expect_fused_matches_tensor_ops({gates.to(torch::kFloat), c.to(torch::kFloat)}, both, 1e-5);
 }
 
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {

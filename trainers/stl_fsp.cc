@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "stlgame/error.h"
+#include "stlgame/threads.h"
 
 namespace stlgame::trainers {
 
@@ -120,10 +121,13 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   BestResponse ego_br, opp_br;
   if (options_.parallel_best_responses) {
     // The two BRs of an iteration are independent; at these sizes each is bound by op
-    // dispatch on one core, so two threads nearly halve the wall time.
+    // dispatch on one core, so two threads nearly halve the wall time. The cores are split
+    // between them, BLAS pool included (stlgame/threads.h).
+    const ScopedThreadSplit split(2);
     std::exception_ptr error;
     std::thread worker([&]() {
       try {
+        split.enter_worker();
         opp_br = oracle_.train(opp_req);
       } catch (...) {
         error = std::current_exception();

@@ -28,8 +28,8 @@
 // (until) whose inputs span more than that, e.g. at temperature 1000 or next to the
 // `big` sentinel, take a log-domain path instead: a running (max, scaled sum) pair per
 // scan, which is exact for any finite inputs but costs a libm exp per step. On the fast
-// paths exp and log are the branch-free fast_exp/fast_log below, in loops that vectorise
-// (with an AVX2 clone picked at load time).
+// paths exp and log are the branch-free fast_exp/fast_log of stlgame/fast_math.h, in loops
+// that vectorise (with an AVX2 clone picked at load time).
 #include "stlgame/stl/temporal_kernels.h"
 
 #include <ATen/ATen.h>
@@ -44,14 +44,18 @@
 #include <type_traits>
 #include <vector>
 
+#include "stlgame/fast_math.h"
+#include "stlgame/fused.h"
+
 namespace stlgame::stl::kernels {
 namespace {
 
 using at::Tensor;
+using fast_math::fast_exp;
+using fast_math::fast_log;
 using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
-thread_local bool t_force_fallback = false;
 thread_local bool t_log_domain_only = false;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -122,81 +126,6 @@ struct LogSum {
   }
   lo = std::min(lo0, lo1);
   hi = std::max(hi0, hi1);
-}
-
-// Hot loops get an AVX2/FMA clone besides the baseline x86-64 one the build targets,
-// picked when the library loads (GCC function multi-versioning).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define STLGAME_MULTIVERSION __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define STLGAME_MULTIVERSION
-#endif
-
-inline double from_bits(uint64_t b) {
-  double d;
-  std::memcpy(&d, &b, sizeof d);
-  return d;
-}
-inline uint64_t to_bits(double d) {
-  uint64_t b;
-  std::memcpy(&b, &d, sizeof b);
-  return b;
-}
-
-// exp(x) for x in [-700, 700], within 1 ulp of std::exp. The linear-domain paths only
-// exponentiate numbers in [-kLinearRange - 1, 0], and std::exp (a libm call per element)
-// was a fifth of their time: this version has no branches, calls or int64->double
-// conversions, so loops over it vectorise. x = n ln2 + r, |r| <= ln2 / 2 (Cody-Waite),
-// exp(r) by its Taylor series to degree 13 (truncation < 2e-17), times 2^n built in the
-// exponent bits.
-inline double fast_exp(double x) {
-  const double kLog2e = 1.4426950408889634074;
-  const double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
-  const double kShifter = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to integer
-  const double t = x * kLog2e + kShifter;
-  const double n = t - kShifter;
-  const double r = (x - n * kLn2Hi) - n * kLn2Lo;
-  double p = 1.0 / 6227020800.0;
-  p = p * r + 1.0 / 479001600.0;
-  p = p * r + 1.0 / 39916800.0;
-  p = p * r + 1.0 / 3628800.0;
-  p = p * r + 1.0 / 362880.0;
-  p = p * r + 1.0 / 40320.0;
-  p = p * r + 1.0 / 5040.0;
-  p = p * r + 1.0 / 720.0;
-  p = p * r + 1.0 / 120.0;
-  p = p * r + 1.0 / 24.0;
-  p = p * r + 1.0 / 6.0;
-  p = p * r + 0.5;
-  p = p * r + 1.0;
-  p = p * r + 1.0;
-  const uint64_t n_bits = to_bits(t) - to_bits(kShifter);  // n, two's complement
-  return p * from_bits((n_bits + 1023) << 52);
-}
-
-// log(x) for positive normal x, within 1 ulp of std::log; vectorisable like fast_exp.
-// fdlibm's method: x = 2^k m with m in [sqrt(2)/2, sqrt(2)), f = m - 1, s = f / (2 + f),
-// log(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)) with fdlibm's minimax coefficients.
-inline double fast_log(double x) {
-  const double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
-  const double kLg1 = 6.666666666666735130e-01, kLg2 = 3.999999999940941908e-01,
-               kLg3 = 2.857142874366239149e-01, kLg4 = 2.222219843214978396e-01,
-               kLg5 = 1.818357216161805012e-01, kLg6 = 1.531383769920937332e-01,
-               kLg7 = 1.479819860511658591e-01;
-  const uint64_t bits = to_bits(x);
-  uint64_t m_bits = (bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL;  // m in [1, 2)
-  const uint64_t halve = m_bits > 0x3ff6a09e667f3bcdULL;                      // m > sqrt(2)
-  m_bits -= halve << 52;
-  // k as a double without an int64 conversion: the biased exponent in a 2^52 mantissa.
-  const uint64_t biased = (bits >> 52) + halve;
-  const double k = from_bits(biased | 0x4330000000000000ULL) - (4503599627370496.0 + 1023.0);
-  const double f = from_bits(m_bits) - 1.0;
-  const double s = f / (2.0 + f);
-  const double z = s * s, w = z * z;
-  const double t1 = w * (kLg2 + w * (kLg4 + w * kLg6));
-  const double t2 = z * (kLg1 + w * (kLg3 + w * (kLg5 + w * kLg7)));
-  const double hfsq = 0.5 * f * f;
-  return k * kLn2Hi - ((hfsq - (s * (hfsq + t1 + t2) + k * kLn2Lo)) - f);
 }
 
 // out[i] = exp(in[i] - shift), every in[i] - shift in [-700, 700].
@@ -432,8 +361,8 @@ enum class RowState : int8_t { kLogDomain = 0, kSaved = 1, kRecompute = 2 };
 constexpr double kFloatSavedRange = 80.0;
 
 template <typename scalar_t>
-RowState lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w,
-                                double sk, double empty, bool log_domain_only, scalar_t* out,
+RowState lse_window_forward_row(const scalar_t* x, int64_t length, int64_t a, int64_t w, double sk,
+                                double empty, bool log_domain_only, scalar_t* out,
                                 scalar_t* e_saved, Scratch& scratch) {
   const int64_t valid = length - a;
   w = std::min(w, valid);
@@ -661,8 +590,8 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
           Scratch scratch;
           for (int64_t row = begin; row < end; ++row) {
             const int64_t o = row * length;
-            lse_window_backward_row(pxv + o, pe + o, static_cast<RowState>(ps[row]), pg + o,
-                                    length, a, w, sk, px + o, scratch);
+            lse_window_backward_row(pxv + o, pe + o, static_cast<RowState>(ps[row]), pg + o, length,
+                                    a, w, sk, px + o, scratch);
           }
         });
       });
@@ -676,9 +605,9 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
 // phi_head(t) -> 2T + t, none -> -1.
 
 template <typename scalar_t>
-void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
-                    int64_t length, int64_t a, int64_t last, scalar_t empty, scalar_t* out,
-                    Index* src, Scratch& scratch) {
+void hard_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head, int64_t length,
+                    int64_t a, int64_t last, scalar_t empty, scalar_t* out, Index* src,
+                    Scratch& scratch) {
   const int64_t valid = length - a;
   const int64_t T = length;
   if (last >= length - 1) {
@@ -876,10 +805,9 @@ void linear_tile_forward(const double* __restrict ep, const double* __restrict e
 STLGAME_MULTIVERSION
 void linear_tile_backward(const double* __restrict ep, const double* __restrict eq,
                           const double* __restrict e0, const double* __restrict a_buf,
-                          const double* __restrict inv_z, const double* __restrict g,
-                          int64_t n, int64_t nd, int64_t live0, double* __restrict h,
-                          double* __restrict gp, double* __restrict gq,
-                          double* __restrict gh) {
+                          const double* __restrict inv_z, const double* __restrict g, int64_t n,
+                          int64_t nd, int64_t live0, double* __restrict h, double* __restrict gp,
+                          double* __restrict gq, double* __restrict gh) {
   for (int64_t j = 0; j < n; ++j) h[j] = 0.0;
   for (int64_t off = nd - 1; off >= 0; --off) {
     const int64_t live = std::min(n, live0 - off);
@@ -925,8 +853,8 @@ int64_t until_tile(int64_t a, int64_t last) {
 // Scratch slots 0-5 hold the row; the callers use 6 and up.
 template <typename scalar_t>
 UntilRow load_until_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
-                        int64_t length, int64_t a, int64_t last, double k,
-                        bool log_domain_only, Scratch& scratch) {
+                        int64_t length, int64_t a, int64_t last, double k, bool log_domain_only,
+                        Scratch& scratch) {
   const int64_t valid = length - a;
   double* p = scratch.d(0, length);
   double* q = scratch.d(1, length);
@@ -961,8 +889,7 @@ template <typename scalar_t>
 void lse_until_forward_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
                            int64_t length, int64_t a, int64_t last, double k, double empty,
                            bool log_domain_only, scalar_t* out, double* L, Scratch& scratch) {
-  const UntilRow row =
-      load_until_row(phi, psi, head, length, a, last, k, log_domain_only, scratch);
+  const UntilRow row = load_until_row(phi, psi, head, length, a, last, k, log_domain_only, scratch);
   const int64_t valid = length - a;
   const int64_t tile = until_tile(a, last);
   const int64_t span = tile + last - a + 1;
@@ -976,8 +903,8 @@ void lse_until_forward_row(const scalar_t* phi, const scalar_t* psi, const scala
     const int64_t d_end = std::min(last, length - 1 - t0);
     TileTerms terms{};
     if (until_tile_terms(row, t0, n, d_end, log_domain_only, ep_buf, eq_buf, e0_buf, terms)) {
-      linear_tile_forward(terms.ep, terms.eq, terms.e0, n, d_end - a + 1, valid - t0, phi_sum,
-                          z, nullptr);
+      linear_tile_forward(terms.ep, terms.eq, terms.e0, n, d_end - a + 1, valid - t0, phi_sum, z,
+                          nullptr);
       log_shifted(z, -terms.hi, L + t0, n);  // z >= 1 / 2: positive and normal
     } else {
       for (int64_t t = t0; t < t0 + n; ++t) L[t] = log_until_forward(row, t, nullptr);
@@ -991,11 +918,10 @@ void lse_until_forward_row(const scalar_t* phi, const scalar_t* psi, const scala
 // Accumulates into gp, gq (indexed by sample, [T]) and gh (indexed by output, [T - a]).
 template <typename scalar_t>
 void lse_until_backward_row(const scalar_t* phi, const scalar_t* psi, const scalar_t* head,
-                            const scalar_t* g, int64_t length, int64_t a, int64_t last,
-                            double k, bool log_domain_only, double* gp, double* gq, double* gh,
+                            const scalar_t* g, int64_t length, int64_t a, int64_t last, double k,
+                            bool log_domain_only, double* gp, double* gq, double* gh,
                             Scratch& scratch) {
-  const UntilRow row =
-      load_until_row(phi, psi, head, length, a, last, k, log_domain_only, scratch);
+  const UntilRow row = load_until_row(phi, psi, head, length, a, last, k, log_domain_only, scratch);
   const int64_t valid = length - a;
   const int64_t tile = until_tile(a, last);
   const int64_t nd_max = last - a + 1;
@@ -1022,8 +948,8 @@ void lse_until_backward_row(const scalar_t* phi, const scalar_t* psi, const scal
         inv_z[j] = 1.0 / z[j];
         gt[j] = static_cast<double>(g[t0 + j]);
       }
-      linear_tile_backward(terms.ep, terms.eq, terms.e0, a_buf, inv_z, gt, n, nd, valid - t0,
-                           h, gp + t0 + a, gq + t0 + a, gh + t0);
+      linear_tile_backward(terms.ep, terms.eq, terms.e0, a_buf, inv_z, gt, n, nd, valid - t0, h,
+                           gp + t0 + a, gq + t0 + a, gh + t0);
     } else {
       double* la = a_buf;
       for (int64_t t = t0; t < t0 + n; ++t) {
@@ -1078,8 +1004,8 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
           Scratch scratch;
           for (int64_t r = begin; r < end; ++r) {
             const int64_t o = r * length;
-            hard_until_row(pphi + o, ppsi + o, phead + o, length, a, last, empty, po + o,
-                           ps + o, scratch);
+            hard_until_row(pphi + o, ppsi + o, phead + o, length, a, last, empty, po + o, ps + o,
+                           scratch);
           }
         });
       });
@@ -1095,9 +1021,8 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
           std::vector<double> L(length);  // only the output is kept: backward recomputes
           for (int64_t r = begin; r < end; ++r) {
             const int64_t o = r * length;
-            lse_until_forward_row(pphi + o, ppsi + o, phead + o, length, a, last,
-                                  sem.temperature, -sem.big, log_domain_only, po + o,
-                                  L.data(), scratch);
+            lse_until_forward_row(pphi + o, ppsi + o, phead + o, length, a, last, sem.temperature,
+                                  -sem.big, log_domain_only, po + o, L.data(), scratch);
           }
         });
       });
@@ -1315,7 +1240,7 @@ at::Tensor sentinel_to_inf(const at::Tensor& x, double big) {
 }
 
 bool available(const at::Tensor& x) {
-  return !t_force_fallback && x.defined() && x.device().is_cpu() &&
+  return !tensor_op_fallback_forced() && x.defined() && x.device().is_cpu() &&
          x.layout() == at::kStrided && x.dim() == 2 &&
          (x.scalar_type() == at::kFloat || x.scalar_type() == at::kDouble);
 }
@@ -1349,11 +1274,6 @@ at::Tensor until(const at::Tensor& phi, const at::Tensor& psi, const at::Tensor&
   last = std::min(last, length - 1);
   return UntilFunction::apply(phi, psi, phi_head, a, last, semantics, t_log_domain_only);
 }
-
-ScopedTensorOpFallback::ScopedTensorOpFallback() : previous_(t_force_fallback) {
-  t_force_fallback = true;
-}
-ScopedTensorOpFallback::~ScopedTensorOpFallback() { t_force_fallback = previous_; }
 
 ScopedLogDomainOnly::ScopedLogDomainOnly() : previous_(t_log_domain_only) {
   t_log_domain_only = true;

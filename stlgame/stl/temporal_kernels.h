@@ -18,6 +18,8 @@
 
 #include <cstdint>
 
+#include "stlgame/fused.h"
+
 namespace stlgame::stl::kernels {
 
 struct TemporalSemantics {
@@ -59,20 +61,12 @@ at::Tensor sentinel_to_inf(const at::Tensor& x, double big);
 
 // Test hooks. Each sets a thread-local switch for its lifetime; ops read it when they
 // run forward, so a graph built under the guard keeps its behaviour in backward.
-//   ScopedTensorOpFallback: available() returns false, so robustness.cc takes the
-//     tensor-op path (to compare the two paths on one machine).
+//   ScopedTensorOpFallback (stlgame/fused.h, shared by every fused kernel): available()
+//     returns false, so robustness.cc takes the tensor-op path (to compare the two paths
+//     on one machine).
 //   ScopedLogDomainOnly: the LSE kernels skip their fast linear-domain path and always
 //     run the log-domain one they otherwise keep for inputs of large dynamic range.
-class ScopedTensorOpFallback {
- public:
-  ScopedTensorOpFallback();
-  ~ScopedTensorOpFallback();
-  ScopedTensorOpFallback(const ScopedTensorOpFallback&) = delete;
-  ScopedTensorOpFallback& operator=(const ScopedTensorOpFallback&) = delete;
-
- private:
-  bool previous_;
-};
+using ScopedTensorOpFallback = stlgame::ScopedTensorOpFallback;
 
 class ScopedLogDomainOnly {
  public:
