@@ -9,12 +9,12 @@ namespace {
 
 template <typename T>
 STLGAME_MULTIVERSION void sigmoid_loop(const T* __restrict in, T* __restrict out, int64_t n) {
-  for (int64_t j = 0; j < n; ++j) out[j] = static_cast<T>(fast_math::sigmoid(in[j]));
+  for (int64_t j = 0; j < n; ++j) out[j] = fast_math::sigmoid(in[j]);
 }
 
 template <typename T>
 STLGAME_MULTIVERSION void tanh_loop(const T* __restrict in, T* __restrict out, int64_t n) {
-  for (int64_t j = 0; j < n; ++j) out[j] = static_cast<T>(fast_math::tanh(in[j]));
+  for (int64_t j = 0; j < n; ++j) out[j] = fast_math::tanh(in[j]);
 }
 
 // One row: c' = f c + i z, t = tanh(c'), h' = o t, from act = [i f z o].
@@ -27,11 +27,11 @@ STLGAME_MULTIVERSION void cell_state_loop(const T* __restrict act, const T* __re
   const T* z = act + 2 * hidden;
   const T* o = act + 3 * hidden;
   for (int64_t j = 0; j < hidden; ++j) {
-    const double cn = static_cast<double>(f[j]) * c[j] + static_cast<double>(i[j]) * z[j];
-    const double t = fast_math::tanh(cn);
-    c_next[j] = static_cast<T>(cn);
-    tanh_c[j] = static_cast<T>(t);
-    h_next[j] = static_cast<T>(o[j] * t);
+    const T cn = f[j] * c[j] + i[j] * z[j];
+    const T t = fast_math::tanh(cn);
+    c_next[j] = cn;
+    tanh_c[j] = t;
+    h_next[j] = o[j] * t;
   }
 }
 
@@ -50,13 +50,13 @@ STLGAME_MULTIVERSION void cell_backward_loop(const T* __restrict act, const T* _
   T* dz = dgates + 2 * hidden;
   T* d_o = dgates + 3 * hidden;
   for (int64_t j = 0; j < hidden; ++j) {
-    const double ij = i[j], fj = f[j], zj = z[j], oj = o[j], t = tanh_c[j], gh = dh[j];
-    const double gc = static_cast<double>(dc_next[j]) + gh * oj * (1.0 - t * t);
-    di[j] = static_cast<T>(gc * zj * ij * (1.0 - ij));
-    df[j] = static_cast<T>(gc * static_cast<double>(c[j]) * fj * (1.0 - fj));
-    dz[j] = static_cast<T>(gc * ij * (1.0 - zj * zj));
-    d_o[j] = static_cast<T>(gh * t * oj * (1.0 - oj));
-    dc[j] = static_cast<T>(gc * fj);
+    const T ij = i[j], fj = f[j], zj = z[j], oj = o[j], t = tanh_c[j], gh = dh[j];
+    const T gc = dc_next[j] + gh * oj * (T(1) - t * t);
+    di[j] = gc * zj * ij * (T(1) - ij);
+    df[j] = gc * c[j] * fj * (T(1) - fj);
+    dz[j] = gc * ij * (T(1) - zj * zj);
+    d_o[j] = gh * t * oj * (T(1) - oj);
+    dc[j] = gc * fj;
   }
 }
 

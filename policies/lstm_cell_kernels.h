@@ -1,7 +1,8 @@
 // The loops of the fused LSTM cell (policies::lstm_cell), on raw row-major arrays: n rows of
-// H units, gates [n, 4H] ordered (input, forget, cell, output). Arithmetic in double for
-// float data too. Torch-free, so that their translation unit compiles in a second with
-// the flags that let the loops vectorise (CMakeLists.txt).
+// H units, gates [n, 4H] ordered (input, forget, cell, output). Arithmetic in the data's
+// precision, with stlgame/fast_math.h's sigmoid and tanh of that precision. Torch-free, so that
+// their translation unit compiles in a second with the flags that let the loops vectorise
+// (CMakeLists.txt).
 #pragma once
 
 #include <cstdint>

@@ -17,58 +17,154 @@ namespace stlgame::policies {
 namespace {
 
 // ---------------------------------------------------------------------------------
-// The fused LSTM cell: one autograd node instead of the 10 ops (and 10 backward nodes) of
-// chunk / sigmoid / tanh / mul / add. The loops are in policies/lstm_cell_kernels.cc.
+// One policy step, fused: a single autograd node for input scaling, the gate GEMM, the
+// LSTM cell, and the head GEMM, instead of about 14 ops and their backward nodes. The
+// forward uses the same layout_linear as the tensor-op path; the backward is written out
+// with plain ATen calls and the cell loops of policies/lstm_cell_kernels.cc.
 
-class LstmCellFunction : public torch::autograd::Function<LstmCellFunction> {
+// y = x W + b for the row layouts of LstmEpisode (weights as prepared by its constructor).
+at::Tensor layout_linear(RowLayout layout, int64_t count, const at::Tensor& x, const at::Tensor& w,
+                         const at::Tensor& b) {
+  const int64_t batch = x.size(0);
+  switch (layout) {
+    case RowLayout::kShared:
+      return at::addmm(b, x, w);
+    case RowLayout::kBlocks:
+      return at::baddbmm(b, x.view({count, batch / count, x.size(1)}), w).view({batch, -1});
+    case RowLayout::kTiles: {
+      // Row i = r * K + c plays component c: [R, K, in] -> [K, R, in], one GEMM each.
+      const at::Tensor xt = x.view({batch / count, count, x.size(1)}).transpose(0, 1);
+      return at::baddbmm(b, xt, w).transpose(0, 1).reshape({batch, -1});
+    }
+    case RowLayout::kPerRow:
+      // A broadcast multiply and a sum are vectorised kernels over the whole batch, where
+      // bmm would run one tiny GEMM per row, forward and backward.
+      return (w * x.unsqueeze(1)).sum(2) + b;
+  }
+  return x;
+}
+
+struct LinearGrads {
+  at::Tensor dx, dw, db;
+};
+
+// The backward of layout_linear for dy [B, out]; each gradient only when asked for.
+LinearGrads layout_linear_backward(RowLayout layout, int64_t count, const at::Tensor& dy,
+                                   const at::Tensor& x, const at::Tensor& w, bool need_dx,
+                                   bool need_dw, bool need_db) {
+  LinearGrads g;
+  const int64_t batch = x.size(0), in = x.size(1), out = dy.size(1);
+  switch (layout) {
+    case RowLayout::kShared:  // w [in, out], b [out]
+      if (need_dx) g.dx = at::mm(dy, w.t());
+      if (need_dw) g.dw = at::mm(x.t(), dy);
+      if (need_db) g.db = dy.sum(0);
+      break;
+    case RowLayout::kBlocks: {  // w [K, in, out], b [K, 1, out]
+      const at::Tensor x3 = x.view({count, batch / count, in});
+      const at::Tensor dy3 = dy.view({count, batch / count, out});
+      if (need_dx) g.dx = at::bmm(dy3, w.transpose(1, 2)).view({batch, in});
+      if (need_dw) g.dw = at::bmm(x3.transpose(1, 2), dy3);
+      if (need_db) g.db = dy3.sum(1, /*keepdim=*/true);
+      break;
+    }
+    case RowLayout::kTiles: {
+      const at::Tensor xt = x.view({batch / count, count, in}).transpose(0, 1);
+      const at::Tensor dyt = dy.view({batch / count, count, out}).transpose(0, 1);
+      if (need_dx) g.dx = at::bmm(dyt, w.transpose(1, 2)).transpose(0, 1).reshape({batch, in});
+      if (need_dw) g.dw = at::bmm(xt.transpose(1, 2), dyt);
+      if (need_db) g.db = dyt.sum(1, /*keepdim=*/true);
+      break;
+    }
+    case RowLayout::kPerRow:  // w [B, out, in], b [B, out]
+      if (need_dx) g.dx = (w * dy.unsqueeze(2)).sum(1);
+      if (need_dw) g.dw = dy.unsqueeze(2) * x.unsqueeze(1);
+      if (need_db) g.db = dy;
+      break;
+  }
+  return g;
+}
+
+// Inputs (tensor order = autograd edge order): obs, h, c, w, b, hw, hb, inv_scale; then the
+// layout and the component count. Outputs: the pre-squash head output u, h', c'.
+class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
  public:
   static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx,
-                                                const at::Tensor& gates_in,
-                                                const at::Tensor& c_in) {
-    const at::Tensor gates = gates_in.contiguous(), c = c_in.contiguous();
+                                                const at::Tensor& obs, const at::Tensor& h,
+                                                const at::Tensor& c_in, const at::Tensor& w,
+                                                const at::Tensor& b, const at::Tensor& hw,
+                                                const at::Tensor& hb, const at::Tensor& inv_scale,
+                                                int64_t layout, int64_t count) {
+    const auto l = static_cast<RowLayout>(layout);
+    const at::Tensor z = at::cat({obs * inv_scale, h}, 1);  // [B, in]
+    const at::Tensor gates = layout_linear(l, count, z, w, b).contiguous();
+    const at::Tensor c = c_in.contiguous();
     const int64_t n = c.size(0), hidden = c.size(1);
     at::Tensor act = at::empty_like(gates), c_next = at::empty_like(c), tanh_c = at::empty_like(c),
                h_next = at::empty_like(c);
-    AT_DISPATCH_FLOATING_TYPES(gates.scalar_type(), "lstm_cell_forward", [&] {
+    AT_DISPATCH_FLOATING_TYPES(gates.scalar_type(), "lstm_step_forward", [&] {
       kernels::lstm_cell_forward(gates.data_ptr<scalar_t>(), c.data_ptr<scalar_t>(), n, hidden,
                                  act.data_ptr<scalar_t>(), c_next.data_ptr<scalar_t>(),
                                  tanh_c.data_ptr<scalar_t>(), h_next.data_ptr<scalar_t>());
     });
-    ctx->save_for_backward({act, c, tanh_c});
-    return {h_next, c_next};
+    const at::Tensor u = layout_linear(l, count, h_next, hw, hb);
+    ctx->save_for_backward({z, act, c, tanh_c, h_next, w, hw, inv_scale});
+    ctx->saved_data["layout"] = layout;
+    ctx->saved_data["count"] = count;
+    return {u, h_next, c_next};
   }
 
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
                                                  torch::autograd::variable_list grads) {
-    TORCH_CHECK(!at::GradMode::is_enabled(), "the fused LSTM cell has no double backward");
+    TORCH_CHECK(!at::GradMode::is_enabled(), "the fused LSTM step has no double backward");
     const auto saved = ctx->get_saved_variables();
-    const at::Tensor &act = saved[0], &c = saved[1], &tanh_c = saved[2];
-    // An output no gradient reached (the last step's c) comes as an undefined tensor.
-    const at::Tensor dh = grads[0].defined() ? grads[0].contiguous() : at::zeros_like(c);
-    const at::Tensor dc_next = grads[1].defined() ? grads[1].contiguous() : at::zeros_like(c);
-    const int64_t n = c.size(0), hidden = c.size(1);
+    const at::Tensor &z = saved[0], &act = saved[1], &c = saved[2], &tanh_c = saved[3],
+                     &h_next = saved[4], &w = saved[5], &hw = saved[6], &inv_scale = saved[7];
+    const auto l = static_cast<RowLayout>(ctx->saved_data["layout"].toInt());
+    const int64_t count = ctx->saved_data["count"].toInt();
+    const int64_t n = c.size(0), hidden = c.size(1), obs_dim = z.size(1) - hidden;
+
+    // Head: u = h' hw + hb. An output no gradient reached comes as an undefined tensor.
+    LinearGrads head;
+    at::Tensor dh = grads[1].defined() ? grads[1] : at::zeros_like(h_next);
+    if (grads[0].defined()) {
+      head = layout_linear_backward(l, count, grads[0], h_next, hw, true, ctx->needs_input_grad(5),
+                                    ctx->needs_input_grad(6));
+      dh = dh + head.dx;
+    }
+    dh = dh.contiguous();
+    const at::Tensor dc_next = grads[2].defined() ? grads[2].contiguous() : at::zeros_like(c);
     at::Tensor dgates = at::empty_like(act), dc = at::empty_like(c);
-    AT_DISPATCH_FLOATING_TYPES(act.scalar_type(), "lstm_cell_backward", [&] {
+    AT_DISPATCH_FLOATING_TYPES(act.scalar_type(), "lstm_step_backward", [&] {
       kernels::lstm_cell_backward(act.data_ptr<scalar_t>(), c.data_ptr<scalar_t>(),
                                   tanh_c.data_ptr<scalar_t>(), dh.data_ptr<scalar_t>(),
                                   dc_next.data_ptr<scalar_t>(), n, hidden,
                                   dgates.data_ptr<scalar_t>(), dc.data_ptr<scalar_t>());
     });
-    return {dgates, dc};
+    // Gates: gates = [obs * inv_scale, h] w + b.
+    const bool need_dz = ctx->needs_input_grad(0) || ctx->needs_input_grad(1);
+    const LinearGrads gate = layout_linear_backward(
+        l, count, dgates, z, w, need_dz, ctx->needs_input_grad(3), ctx->needs_input_grad(4));
+    at::Tensor d_obs, d_h;
+    if (need_dz) {
+      d_obs = gate.dx.narrow(1, 0, obs_dim) * inv_scale;
+      d_h = gate.dx.narrow(1, obs_dim, hidden);
+    }
+    return {d_obs,   d_h,     dc,           gate.dw,      gate.db,
+            head.dw, head.db, at::Tensor(), at::Tensor(), at::Tensor()};
   }
 };
+
+bool fused_step_available(const at::Tensor& obs, const at::Tensor& w) {
+  return !tensor_op_fallback_forced() && obs.device().is_cpu() && w.device().is_cpu() &&
+         obs.layout() == at::kStrided &&
+         (obs.scalar_type() == at::kFloat || obs.scalar_type() == at::kDouble) &&
+         w.scalar_type() == obs.scalar_type();
+}
 
 }  // namespace
 
 std::pair<at::Tensor, at::Tensor> lstm_cell(const at::Tensor& gates, const at::Tensor& c) {
-  const bool fused = !tensor_op_fallback_forced() && gates.device().is_cpu() &&
-                     gates.layout() == at::kStrided &&
-                     (gates.scalar_type() == at::kFloat || gates.scalar_type() == at::kDouble) &&
-                     c.scalar_type() == gates.scalar_type();
-  if (fused) {
-    auto out = LstmCellFunction::apply(gates, c);
-    return {out[0], out[1]};
-  }
   const auto g = gates.chunk(4, 1);
   const at::Tensor c_next = at::sigmoid(g[1]) * c + at::sigmoid(g[0]) * at::tanh(g[2]);
   return {at::sigmoid(g[3]) * at::tanh(c_next), c_next};
@@ -167,21 +263,21 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
     : count_(stack.count()) {
   STLGAME_CHECK(!(tiled && rows.defined()), "tiled is a layout without explicit rows");
   if (!rows.defined() && count_ == 1) {
-    mode_ = Mode::kShared;
+    layout_ = RowLayout::kShared;
     w_ = stack.w.select(0, 0).t();  // [in, 4H]
     b_ = stack.b.select(0, 0);
     hw_ = stack.head_w.select(0, 0).t();  // [H, m]
     hb_ = stack.head_b.select(0, 0);
   } else if (!rows.defined()) {
     STLGAME_CHECK(batch % count_ == 0, "blocks need B to be a multiple of the components");
-    mode_ = tiled ? Mode::kTiles : Mode::kBlocks;
+    layout_ = tiled ? RowLayout::kTiles : RowLayout::kBlocks;
     w_ = stack.w.transpose(1, 2);        // [K, in, 4H]
     b_ = stack.b.unsqueeze(1);           // [K, 1, 4H]
     hw_ = stack.head_w.transpose(1, 2);  // [K, H, m]
     hb_ = stack.head_b.unsqueeze(1);     // [K, 1, m]
   } else {
     STLGAME_CHECK(rows.size(0) == batch, "one component per row");
-    mode_ = Mode::kPerRow;
+    layout_ = RowLayout::kPerRow;
     w_ = stack.w.index_select(0, rows);        // [B, 4H, in]
     b_ = stack.b.index_select(0, rows);        // [B, 4H]
     hw_ = stack.head_w.index_select(0, rows);  // [B, m, H]
@@ -195,33 +291,19 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
   inv_scale_ = 1.0 / obs_scale;
 }
 
-at::Tensor LstmEpisode::linear(const at::Tensor& x, const at::Tensor& w,
-                               const at::Tensor& b) const {
-  switch (mode_) {
-    case Mode::kShared:
-      return at::addmm(b, x, w);
-    case Mode::kBlocks: {
-      const int64_t batch = x.size(0);
-      return at::baddbmm(b, x.view({count_, batch / count_, x.size(1)}), w).view({batch, -1});
-    }
-    case Mode::kTiles: {
-      // Row i = r * K + c plays component c: [R, K, in] -> [K, R, in], one GEMM each.
-      const int64_t batch = x.size(0);
-      const at::Tensor xt = x.view({batch / count_, count_, x.size(1)}).transpose(0, 1);
-      return at::baddbmm(b, xt, w).transpose(0, 1).reshape({batch, -1});
-    }
-    case Mode::kPerRow:
-      // A broadcast multiply and a sum are vectorised kernels over the whole batch, where
-      // bmm would run one tiny GEMM per row, forward and backward.
-      return (w * x.unsqueeze(1)).sum(2) + b;
-  }
-  return x;
-}
+at::Tensor LstmEpisode::squash(const at::Tensor& u) const { return mid_ + half_ * u.tanh(); }
 
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
-  const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);  // [B, in]
-  std::tie(h_, c_) = lstm_cell(linear(z, w_, b_), c_);      // gates [B, 4H]
-  return linear(h_, hw_, hb_);                              // [B, m]
+  if (fused_step_available(obs, w_)) {
+    const auto out = LstmStepFunction::apply(obs, h_, c_, w_, b_, hw_, hb_, inv_scale_,
+                                             static_cast<int64_t>(layout_), count_);
+    h_ = out[1];
+    c_ = out[2];
+    return out[0];
+  }
+  const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);                      // [B, in]
+  std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, z, w_, b_), c_);  // gates [B, 4H]
+  return layout_linear(layout_, count_, h_, hw_, hb_);                          // [B, m]
 }
 
 // ---------------------------------------------------------------------------------

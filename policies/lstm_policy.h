@@ -57,9 +57,12 @@ struct LstmStack {
 
 // One LSTM step from pre-activation gates [B, 4H] (input, forget, cell, output) and the
 // cell state c [B, H]: c' = sigmoid(f) c + sigmoid(i) tanh(g), h' = sigmoid(o) tanh(c').
-// Returns (h', c'). On CPU it is one fused autograd node with a hand-written backward;
-// elsewhere, or under a ScopedTensorOpFallback (stlgame/fused.h), plain tensor ops.
+// Returns (h', c'), as tensor ops: the reference definition. On CPU, LstmEpisode runs the
+// whole step (this cell included) as one fused node instead (lstm_policy.cc).
 std::pair<at::Tensor, at::Tensor> lstm_cell(const at::Tensor& gates, const at::Tensor& c);
+
+// How the rows of an episode batch map to the components of a stack (LstmEpisode).
+enum class RowLayout { kShared, kBlocks, kTiles, kPerRow };
 
 // The per-episode state of a batch of rows, each row playing one component of a stack.
 class LstmEpisode final : public Actor {
@@ -76,14 +79,12 @@ class LstmEpisode final : public Actor {
   // The head's output before the bounds, [B, m]; advances (h, c).
   at::Tensor pre_squash(const at::Tensor& obs);
   // mid + half_range * tanh(u): the action for a pre-squash value u.
-  at::Tensor squash(const at::Tensor& u) const { return mid_ + half_ * u.tanh(); }
+  at::Tensor squash(const at::Tensor& u) const;
   const at::Tensor& hidden() const { return h_; }  // [B, H], after the last step
   const at::Tensor& half_range() const { return half_; }
 
  private:
-  at::Tensor linear(const at::Tensor& x, const at::Tensor& w, const at::Tensor& b) const;
-  enum class Mode { kShared, kBlocks, kTiles, kPerRow };
-  Mode mode_ = Mode::kShared;
+  RowLayout layout_ = RowLayout::kShared;
   int64_t count_ = 1;  // components of the stack
   // kShared: [in, 4H], [4H], [H, m], [m]; kBlocks and kTiles: [K, in, 4H], [K, 1, 4H],
   // [K, H, m], [K, 1, m]; kPerRow: [B, 4H, in], [B, 4H], [B, m, H], [B, m] gathered per row.

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 
@@ -98,6 +99,54 @@ inline double tanh(double x) {
   x = std::min(std::max(x, -350.0), 350.0);
   const double e = fast_exp(-2.0 * x);
   return (1.0 - e) / (1.0 + e);
+}
+
+// Single precision, for float data: 8 lanes per AVX2 vector instead of 4 and a shorter
+// polynomial. exp(x) for x in [-87, 87] (Cephes expf: Cody-Waite reduction, degree-7
+// polynomial, about 1 ulp).
+inline float fast_expf(float x) {
+  const float kLog2e = 1.44269504088896341f;
+  const float kLn2Hi = 0.693359375f, kLn2Lo = -2.12194440e-4f;
+  const float kShifter = 12582912.0f;  // 1.5 * 2^23: adding it rounds to integer
+  const float t = x * kLog2e + kShifter;
+  const float n = t - kShifter;
+  const float r = (x - n * kLn2Hi) - n * kLn2Lo;
+  float p = 1.9875691500e-4f;
+  p = p * r + 1.3981999507e-3f;
+  p = p * r + 8.3334519073e-3f;
+  p = p * r + 4.1665795894e-2f;
+  p = p * r + 1.6666665459e-1f;
+  p = p * r + 5.0000001201e-1f;
+  p = p * r * r + r + 1.0f;
+  uint32_t t_bits, s_bits;
+  std::memcpy(&t_bits, &t, sizeof t);
+  std::memcpy(&s_bits, &kShifter, sizeof kShifter);
+  const uint32_t scale_bits = ((t_bits - s_bits) + 127u) << 23;  // 2^n
+  float scale;
+  std::memcpy(&scale, &scale_bits, sizeof scale);
+  return p * scale;
+}
+
+inline float sigmoid(float x) {
+  x = std::min(std::max(x, -87.0f), 87.0f);
+  return 1.0f / (1.0f + fast_expf(-x));
+}
+
+// tanh in single precision: (1 - e) / (1 + e) with e = exp(-2x), and for |x| < 0.625,
+// where that formula cancels, Cephes' odd polynomial; both are computed and one selected,
+// so that loops over it stay branch-free. About 2 ulp.
+inline float tanh(float x) {
+  const float a = std::min(std::max(x, -43.0f), 43.0f);
+  const float e = fast_expf(-2.0f * a);
+  const float big = (1.0f - e) / (1.0f + e);
+  const float z = x * x;
+  float p = -5.70498872745e-3f;
+  p = p * z + 2.06390887954e-2f;
+  p = p * z - 5.37397155531e-2f;
+  p = p * z + 1.33314422036e-1f;
+  p = p * z - 3.33332819422e-1f;
+  const float small = x + x * z * p;
+  return std::fabs(x) < 0.625f ? small : big;
 }
 
 }  // namespace stlgame::fast_math

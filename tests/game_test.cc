@@ -18,6 +18,7 @@
 #include "envs/vehicles.h"
 #include "policies/lstm_policy.h"
 #include "stlgame/error.h"
+#include "stlgame/fast_math.h"
 #include "stlgame/fused.h"
 #include "stlgame/io/csv.h"
 #include "tests/test_config.h"
@@ -310,22 +311,71 @@ TEST(FusedKernels, VehicleStepMatchesTensorOps) {
   expect_fused_matches_tensor_ops({s.to(torch::kFloat), a.to(torch::kFloat)}, step, 1e-5);
 }
 
-TEST(FusedKernels, LstmCellMatchesTensorOps) {
-  torch::manual_seed(4);
-  auto gates = torch::randn({7, 4 * 5}, torch::kDouble) * 3;
-  gates[0][0] = 60.0;  // saturated gates: sigmoid/tanh at the ends of their range
-  gates[1][12] = -800.0;
-  const auto c = torch::randn({7, 5}, torch::kDouble);
-  const auto both = [](const std::vector<torch::Tensor>& x) {
-    auto [h, c_next] = policies::lstm_cell(x[0], x[1]);
-    return std::vector<torch::Tensor>{h, c_next};
+// The activations of the fused LSTM kernels against libm: float to a few ulp (relative,
+// also near 0 where tanh's exponential formula would cancel), double to 1e-15 absolute.
+// x runs densely near 0 and out to +-100, past the clamps of both.
+TEST(FusedKernels, FastActivationsMatchLibm) {
+  double worst_sig_f = 0, worst_tanh_f = 0, worst_sig_d = 0, worst_tanh_d = 0;
+  for (int k = -200000; k <= 200000; ++k) {
+    const double x = k * 5e-4 * (std::abs(k) < 2000 ? 0.01 : 1.0);  // dense near 0, to +-100
+    const double sig = 1.0 / (1.0 + std::exp(-x)), th = std::tanh(x);
+    const float xf = static_cast<float>(x);
+    const double sig_xf = 1.0 / (1.0 + std::exp(-static_cast<double>(xf)));
+    const double th_xf = std::tanh(static_cast<double>(xf));
+    // Relative where the result is a normal float; below that (x < -80) within 1e-34.
+    const double err_sig_f = std::abs(fast_math::sigmoid(xf) - sig_xf);
+    worst_sig_f = std::max(worst_sig_f, x > -80 ? err_sig_f / sig_xf : err_sig_f * 1e27);
+    if (th_xf != 0.0) {
+      worst_tanh_f =
+          std::max(worst_tanh_f, std::abs(fast_math::tanh(xf) - th_xf) / std::abs(th_xf));
+    }
+    worst_sig_d = std::max(worst_sig_d, std::abs(fast_math::sigmoid(x) - sig));
+    worst_tanh_d = std::max(worst_tanh_d, std::abs(fast_math::tanh(x) - th));
+  }
+  EXPECT_LT(worst_sig_f, 4e-7);  // float epsilon is 1.19e-7
+  EXPECT_LT(worst_tanh_f, 4e-7);
+  EXPECT_LT(worst_sig_d, 1e-15);
+  EXPECT_LT(worst_tanh_d, 1e-15);
+}
+
+// The fused policy step against the tensor ops, in every row layout: three steps of an
+// episode with gradients into the observations and every stack parameter, through the
+// actions and the last hidden state (the last c reaches no loss).
+TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
+  const policies::LstmShape shape{6, 2, 5};
+  struct Layout {
+    const char* name;
+    int64_t count;
+    bool tiled;
+    std::vector<int64_t> rows;
   };
-  const auto h_only = [](const std::vector<torch::Tensor>& x) {  // c' reaches no loss
-    return std::vector<torch::Tensor>{policies::lstm_cell(x[0], x[1]).first};
-  };
-  expect_fused_matches_tensor_ops({gates, c}, both, 1e-12);
-  expect_fused_matches_tensor_ops({gates, c}, h_only, 1e-12);
-  expect_fused_matches_tensor_ops({gates.to(torch::kFloat), c.to(torch::kFloat)}, both, 1e-5);
+  const std::vector<Layout> layouts = {{"shared", 1, false, {}},
+                                       {"blocks", 3, false, {}},
+                                       {"tiles", 3, true, {}},
+                                       {"per-row", 3, false, {2, 0, 1, 1, 0, 2}}};
+  for (const torch::Dtype dtype : {torch::kDouble, torch::kFloat}) {
+    const auto opts = torch::TensorOptions().dtype(dtype);
+    for (const auto& layout : layouts) {
+      at::Generator gen = at::detail::createCPUGenerator(21);
+      const policies::LstmStack stack = policies::LstmStack::random(layout.count, shape, gen, opts);
+      torch::manual_seed(22);
+      std::vector<torch::Tensor> inputs = stack.parameters();
+      inputs[0] = inputs[0] * 3;  // larger weights: saturated gates too
+      for (int t = 0; t < 3; ++t) inputs.push_back(torch::randn({6, 6}, opts));
+      const auto episode = [&](const std::vector<torch::Tensor>& x) {
+        const policies::LstmStack params{x[0], x[1], x[2], x[3]};
+        const auto rows = layout.rows.empty() ? torch::Tensor() : torch::tensor(layout.rows);
+        policies::LstmEpisode ep(params, rows, layout.tiled, 6, -torch::ones({2}, opts),
+                                 torch::ones({2}, opts), torch::full({6}, 2.0, opts));
+        std::vector<torch::Tensor> out;
+        for (int t = 0; t < 3; ++t) out.push_back(ep.act(x[4 + t]));
+        out.push_back(ep.hidden());
+        return out;
+      };
+      SCOPED_TRACE(std::string(layout.name) + (dtype == torch::kDouble ? " double" : " float"));
+      expect_fused_matches_tensor_ops(inputs, episode, dtype == torch::kDouble ? 1e-12 : 1e-5);
+    }
+  }
 }
 
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
