@@ -85,8 +85,9 @@ LinearGrads layout_linear_backward(RowLayout layout, int64_t count, const at::Te
   return g;
 }
 
-// Inputs (tensor order = autograd edge order): obs, h, c, w, b, hw, hb, inv_scale; then the
-// layout and the component count. Outputs: the pre-squash head output u, h', c'.
+// Inputs (tensor order = autograd edge order): obs, h, c, w, b, hw, hb, inv_scale, mid,
+// half; then whether to squash, the layout and the component count. Outputs: the head
+// output u (or, with squash, the action mid + half tanh(u)), h', c'.
 class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
  public:
   static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx,
@@ -94,7 +95,8 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
                                                 const at::Tensor& c_in, const at::Tensor& w,
                                                 const at::Tensor& b, const at::Tensor& hw,
                                                 const at::Tensor& hb, const at::Tensor& inv_scale,
-                                                int64_t layout, int64_t count) {
+                                                const at::Tensor& mid, const at::Tensor& half,
+                                                bool squash, int64_t layout, int64_t count) {
     const auto l = static_cast<RowLayout>(layout);
     const at::Tensor z = at::cat({obs * inv_scale, h}, 1);  // [B, in]
     const at::Tensor gates = layout_linear(l, count, z, w, b).contiguous();
@@ -108,10 +110,12 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
                                  tanh_c.data_ptr<scalar_t>(), h_next.data_ptr<scalar_t>());
     });
     const at::Tensor u = layout_linear(l, count, h_next, hw, hb);
-    ctx->save_for_backward({z, act, c, tanh_c, h_next, w, hw, inv_scale});
+    // With squash, the output is the action mid + half tanh(u) and t = tanh(u) is saved.
+    const at::Tensor t = squash ? at::tanh(u) : at::Tensor();
+    ctx->save_for_backward({z, act, c, tanh_c, h_next, w, hw, inv_scale, t, half});
     ctx->saved_data["layout"] = layout;
     ctx->saved_data["count"] = count;
-    return {u, h_next, c_next};
+    return {squash ? mid + half * t : u, h_next, c_next};
   }
 
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
@@ -119,7 +123,8 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
     TORCH_CHECK(!at::GradMode::is_enabled(), "the fused LSTM step has no double backward");
     const auto saved = ctx->get_saved_variables();
     const at::Tensor &z = saved[0], &act = saved[1], &c = saved[2], &tanh_c = saved[3],
-                     &h_next = saved[4], &w = saved[5], &hw = saved[6], &inv_scale = saved[7];
+                     &h_next = saved[4], &w = saved[5], &hw = saved[6], &inv_scale = saved[7],
+                     &t = saved[8], &half = saved[9];
     const auto l = static_cast<RowLayout>(ctx->saved_data["layout"].toInt());
     const int64_t count = ctx->saved_data["count"].toInt();
     const int64_t n = c.size(0), hidden = c.size(1), obs_dim = z.size(1) - hidden;
@@ -128,7 +133,8 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
     LinearGrads head;
     at::Tensor dh = grads[1].defined() ? grads[1] : at::zeros_like(h_next);
     if (grads[0].defined()) {
-      head = layout_linear_backward(l, count, grads[0], h_next, hw, true, ctx->needs_input_grad(5),
+      const at::Tensor du = t.defined() ? grads[0] * half * (1 - t * t) : grads[0];
+      head = layout_linear_backward(l, count, du, h_next, hw, true, ctx->needs_input_grad(5),
                                     ctx->needs_input_grad(6));
       dh = dh + head.dx;
     }
@@ -150,8 +156,9 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
       d_obs = gate.dx.narrow(1, 0, obs_dim) * inv_scale;
       d_h = gate.dx.narrow(1, obs_dim, hidden);
     }
-    return {d_obs,   d_h,     dc,           gate.dw,      gate.db,
-            head.dw, head.db, at::Tensor(), at::Tensor(), at::Tensor()};
+    return {d_obs,        d_h,          dc,           gate.dw,      gate.db,
+            head.dw,      head.db,      at::Tensor(), at::Tensor(), at::Tensor(),
+            at::Tensor(), at::Tensor(), at::Tensor()};
   }
 };
 
@@ -293,14 +300,21 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
 
 at::Tensor LstmEpisode::squash(const at::Tensor& u) const { return mid_ + half_ * u.tanh(); }
 
+at::Tensor LstmEpisode::act(const at::Tensor& obs) {
+  if (fused_step_available(obs, w_)) return fused_step(obs, /*squash=*/true);
+  return squash(pre_squash(obs));
+}
+
+at::Tensor LstmEpisode::fused_step(const at::Tensor& obs, bool squash) {
+  const auto out = LstmStepFunction::apply(obs, h_, c_, w_, b_, hw_, hb_, inv_scale_, mid_, half_,
+                                           squash, static_cast<int64_t>(layout_), count_);
+  h_ = out[1];
+  c_ = out[2];
+  return out[0];
+}
+
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
-  if (fused_step_available(obs, w_)) {
-    const auto out = LstmStepFunction::apply(obs, h_, c_, w_, b_, hw_, hb_, inv_scale_,
-                                             static_cast<int64_t>(layout_), count_);
-    h_ = out[1];
-    c_ = out[2];
-    return out[0];
-  }
+  if (fused_step_available(obs, w_)) return fused_step(obs, /*squash=*/false);
   const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);                      // [B, in]
   std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, z, w_, b_), c_);  // gates [B, 4H]
   return layout_linear(layout_, count_, h_, hw_, hb_);                          // [B, m]

@@ -75,7 +75,8 @@ class LstmEpisode final : public Actor {
               const at::Tensor& action_low, const at::Tensor& action_high,
               const at::Tensor& obs_scale);
   // obs [B, obs_dim] -> action [B, m]; advances (h, c).
-  at::Tensor act(const at::Tensor& obs) override { return squash(pre_squash(obs)); }
+  // squash(pre_squash(obs)), one fused node on CPU.
+  at::Tensor act(const at::Tensor& obs) override;
   // The head's output before the bounds, [B, m]; advances (h, c).
   at::Tensor pre_squash(const at::Tensor& obs);
   // mid + half_range * tanh(u): the action for a pre-squash value u.
@@ -84,6 +85,7 @@ class LstmEpisode final : public Actor {
   const at::Tensor& half_range() const { return half_; }
 
  private:
+  at::Tensor fused_step(const at::Tensor& obs, bool squash);  // the CPU path of both
   RowLayout layout_ = RowLayout::kShared;
   int64_t count_ = 1;  // components of the stack
   // kShared: [in, 4H], [4H], [H, m], [m]; kBlocks and kTiles: [K, in, 4H], [K, 1, 4H],

@@ -368,7 +368,9 @@ TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
         policies::LstmEpisode ep(params, rows, layout.tiled, 6, -torch::ones({2}, opts),
                                  torch::ones({2}, opts), torch::full({6}, 2.0, opts));
         std::vector<torch::Tensor> out;
-        for (int t = 0; t < 3; ++t) out.push_back(ep.act(x[4 + t]));
+        for (int t = 0; t < 3; ++t) {  // both outputs of the fused step: act and pre_squash
+          out.push_back(t == 1 ? ep.pre_squash(x[4 + t]) : ep.act(x[4 + t]));
+        }
         out.push_back(ep.hidden());
         return out;
       };
