@@ -2,7 +2,6 @@
 // place where user errors become exit code 2.
 #include <CLI/CLI.hpp>
 #include <iostream>
-#include <thread>
 
 #include "apps/commands.h"
 #include "stlgame/error.h"
@@ -11,8 +10,9 @@
 int main(int argc, char** argv) {
   CLI::App app{"stlgame: Signal Temporal Logic games solved by fictitious self-play"};
   app.require_subcommand(1);
-  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  app.add_option("--threads", threads, "intra-op (OpenMP/BLAS) threads; default: number of cores")
+  int threads = stlgame::default_compute_threads();
+  app.add_option("--threads", threads,
+                 "intra-op (OpenMP/BLAS) threads; default: $STLGAME_THREADS or the number of cores")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
   app.parse_complete_callback([&threads]() { stlgame::set_compute_threads(threads); });

@@ -105,8 +105,8 @@ BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts4, std::string("drones"), 
 }  // namespace
 
 int main(int argc, char** argv) {
-  // The same thread setting as `stlgame` with its default --threads (all cores).
-  stlgame::set_compute_threads(static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  // The same thread setting as `stlgame` by default: all cores, or STLGAME_THREADS.
+  stlgame::set_compute_threads(stlgame::default_compute_threads());
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

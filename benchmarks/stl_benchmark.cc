@@ -10,7 +10,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "stlgame/stl/parser.h"
@@ -108,11 +107,8 @@ BENCHMARK(BM_Robustness)
 }  // namespace
 
 int main(int argc, char** argv) {
-  // Threads as `stlgame --threads` sets them; default all cores, or STLGAME_THREADS.
-  const char* env = std::getenv("STLGAME_THREADS");
-  stlgame::set_compute_threads(
-      env ? std::max(1, std::atoi(env))
-          : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  // Threads as `stlgame --threads` sets them by default: all cores, or STLGAME_THREADS.
+  stlgame::set_compute_threads(stlgame::default_compute_threads());
   if (argc >= 2 && std::string(argv[1]) == "--scaling") {
     return run_scaling(argc >= 3 ? std::max(1, std::atoi(argv[2])) : 21);
   }

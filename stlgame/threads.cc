@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdlib>
+#include <thread>
 
 #include "stlgame/error.h"
 
@@ -30,6 +32,15 @@ void set_compute_threads(int n) {
   at::set_num_threads(n);
   if (const SetThreads set_blas = openblas_setter()) set_blas(n);
   g_threads.store(n);
+}
+
+int default_compute_threads() {
+  if (const char* env = std::getenv("STLGAME_THREADS")) {
+    char* end = nullptr;
+    const long n = std::strtol(env, &end, 10);
+    if (end != env && *end == '\0' && n >= 1 && n <= 256) return static_cast<int>(n);
+  }
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 int compute_threads() {
