@@ -18,7 +18,8 @@ namespace {
 
 // ---------------------------------------------------------------------------------
 // One policy step, fused: a single autograd node for input scaling, the gate GEMM, the
-// LSTM cell, and the head GEMM, instead of about 14 ops and their backward nodes. The
+// LSTM cell, the head GEMM and (for act) the action squash, instead of about 17 ops and
+// their backward nodes. The
 // forward uses the same layout_linear as the tensor-op path; the backward is written out
 // with plain ATen calls and the cell loops of policies/lstm_cell_kernels.cc.
 
