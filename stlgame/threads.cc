@@ -48,8 +48,6 @@ int compute_threads() {
   return n > 0 ? n : std::max(1, at::get_num_threads());
 }
 
-bool blas_threads_controlled() { return openblas_setter() != nullptr; }
-
 ScopedThreadSplit::ScopedThreadSplit(int ways)
     : saved_(compute_threads()), per_worker_(std::max(1, saved_ / std::max(1, ways))) {
   set_compute_threads(per_worker_);

@@ -25,9 +25,6 @@ int default_compute_threads();
 // was never called.
 int compute_threads();
 
-// True when OpenBLAS was found at run time and its pool follows set_compute_threads.
-bool blas_threads_controlled();
-
 // For work split over `ways` concurrent std::threads: while alive, BLAS and the creating
 // thread's OpenMP team use max(1, compute_threads() / ways) threads; the old value is
 // restored on destruction. Each worker thread calls enter_worker() first, because an
@@ -39,7 +36,6 @@ class ScopedThreadSplit {
   ScopedThreadSplit(const ScopedThreadSplit&) = delete;
   ScopedThreadSplit& operator=(const ScopedThreadSplit&) = delete;
 
-  int per_worker() const { return per_worker_; }
   void enter_worker() const;  // call at the top of every worker thread
 
  private:

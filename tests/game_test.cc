@@ -1,7 +1,9 @@
 // The games, the rollout and the gradient path: single dynamics steps against values
 // computed by hand (every f_steer / f_acc branch), the compiled spec against a
 // hand-written evaluation, finite-difference gradients through a rollout with both
-// players' LSTMs reacting, and scenario-file validation.
+// players' LSTMs reacting, scenario-file validation, the fused CPU kernels against the
+// tensor ops they replace, and the thread settings.
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 #include <yaml-cpp/yaml.h>
@@ -12,6 +14,7 @@
 #include <optional>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "envs/drones.h"
 #include "envs/scenario.h"
@@ -21,6 +24,7 @@
 #include "stlgame/fast_math.h"
 #include "stlgame/fused.h"
 #include "stlgame/io/csv.h"
+#include "stlgame/threads.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
 #include "trainers/rollout.h"
@@ -378,6 +382,36 @@ TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
       expect_fused_matches_tensor_ops(inputs, episode, dtype == torch::kDouble ? 1e-12 : 1e-5);
     }
   }
+}
+
+// --threads sets libtorch's OpenMP team and OpenBLAS's own pool together, and the two
+// concurrent BRs of an FSP iteration each get half (stlgame/threads.h): two BRs on a
+// 2-thread BLAS each spent a third of the CPU time spinning (docs/benchmarks.md).
+TEST(Threads, SetTogetherAndSplitBetweenWorkers) {
+  using GetThreads = int (*)();
+  const auto blas_threads =
+      reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  ASSERT_NE(blas_threads, nullptr) << "libtorch should run on OpenBLAS (libopenblas0-pthread)";
+  set_compute_threads(2);
+  EXPECT_EQ(compute_threads(), 2);
+  EXPECT_EQ(at::get_num_threads(), 2);
+  EXPECT_EQ(blas_threads(), 2);
+  {
+    const ScopedThreadSplit split(2);
+    EXPECT_EQ(compute_threads(), 1);
+    EXPECT_EQ(at::get_num_threads(), 1);
+    EXPECT_EQ(blas_threads(), 1);
+    int worker_threads = 0;
+    std::thread worker([&]() {
+      split.enter_worker();
+      worker_threads = at::get_num_threads();
+    });
+    worker.join();
+    EXPECT_EQ(worker_threads, 1);
+  }
+  EXPECT_EQ(compute_threads(), 2);
+  EXPECT_EQ(at::get_num_threads(), 2);
+  EXPECT_EQ(blas_threads(), 2);
 }
 
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
