@@ -4,9 +4,9 @@
 // BLAS through OpenBLAS (libopenblas0-pthread), whose own thread pool is sized separately
 // (OPENBLAS_NUM_THREADS, default: all cores) and is not touched by at::set_num_threads.
 // Two best responses trained on two threads, each calling a 2-thread BLAS, put four busy
-// threads on two cores; on this machine that cost 36% of the CPU time in the kernel
-// (spinning BLAS workers) and 30% of the wall time (docs/benchmarks.md). These functions
-// set both pools together.
+// threads on two cores; on this machine that put 27% of the CPU time in the kernel
+// (spinning BLAS workers) and cost a third of the wall time (docs/benchmarks.md). These
+// functions set both pools together.
 #pragma once
 
 namespace stlgame {
