@@ -10,7 +10,13 @@
 int main(int argc, char** argv) {
   CLI::App app{"stlgame: Signal Temporal Logic games solved by fictitious self-play"};
   app.require_subcommand(1);
-  int threads = stlgame::default_compute_threads();
+  int threads = 1;
+  try {
+    threads = stlgame::default_compute_threads();
+  } catch (const stlgame::UserError& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  }
   app.add_option("--threads", threads,
                  "intra-op (OpenMP/BLAS) threads; default: $STLGAME_THREADS or the number of cores")
       ->check(CLI::Range(1, 256))

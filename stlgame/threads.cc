@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdlib>
+#include <string>
 #include <thread>
 
 #include "stlgame/error.h"
@@ -38,7 +39,11 @@ int default_compute_threads() {
   if (const char* env = std::getenv("STLGAME_THREADS")) {
     char* end = nullptr;
     const long n = std::strtol(env, &end, 10);
-    if (end != env && *end == '\0' && n >= 1 && n <= 256) return static_cast<int>(n);
+    if (end == env || *end != '\0' || n < 1 || n > 256) {
+      throw UserError("STLGAME_THREADS='" + std::string(env) +
+                      "' is not a thread count (an integer in 1..256)");
+    }
+    return static_cast<int>(n);
   }
   return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }

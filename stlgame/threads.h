@@ -16,9 +16,9 @@ namespace stlgame {
 // against another BLAS is left alone.
 void set_compute_threads(int n);
 
-// The default thread count: the STLGAME_THREADS environment variable when it holds a
-// positive integer, otherwise the number of cores. `stlgame --threads` and the
-// benchmarks start from it.
+// The default thread count: the STLGAME_THREADS environment variable when it is set
+// (UserError unless it is an integer in 1..256), otherwise the number of cores.
+// `stlgame --threads` and the benchmarks start from it.
 int default_compute_threads();
 
 // The value last set by set_compute_threads (process-wide), or the OpenMP default if it

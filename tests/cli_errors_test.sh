@@ -48,6 +48,7 @@ expect_error empty_file "empty" stl --spec "x > 0" --trace "$tmp/empty_file.csv"
 expect_error missing_file "cannot open" stl --spec "x > 0" --trace "$tmp/none.csv"
 expect_error semantics "unknown semantics 'soft'" stl --spec "x > 0" --trace "$tmp/good.csv" --semantics soft
 expect_error bad_flag "--bogus" stl --spec "x > 0" --trace "$tmp/good.csv" --bogus
+STLGAME_THREADS=two expect_error threads_env "STLGAME_THREADS='two'" stl --spec "x > 0" --trace "$tmp/good.csv"
 expect_error temperature "temperature" stl --spec "x > 0" --trace "$tmp/good.csv" --semantics lse --temperature -1
 
 # fsp / exploit: a bad config is refused before any work starts, and nothing is written.
