@@ -5,12 +5,12 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
-#include <thread>
 
 #include "envs/scenario.h"
 #include "stlgame/threads.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
+#include "trainers/stl_fsp.h"
 
 namespace {
 
@@ -74,14 +74,7 @@ void BM_FspIteration(benchmark::State& state, const std::string& game, int compo
     // One iteration = both BRs against full mixtures, trained concurrently.
     trainers::BrRequest e{&s, 1, trainers::Role::kEgo, &opp, 1, std::nullopt, {}};
     trainers::BrRequest o{&s, 1, trainers::Role::kOpp, &ego, 2, std::nullopt, {}};
-    trainers::BestResponse a, b;
-    const ScopedThreadSplit split(2);  // as trainers/stl_fsp.cc does
-    std::thread worker([&]() {
-      split.enter_worker();
-      b = oracle.train(o);
-    });
-    a = oracle.train(e);
-    worker.join();
+    const auto [a, b] = trainers::train_best_responses(oracle, e, o, /*parallel=*/true);
     benchmark::DoNotOptimize(a.value + b.value);
   }
 }

@@ -11,6 +11,40 @@
 
 namespace stlgame::trainers {
 
+std::pair<BestResponse, BestResponse> train_best_responses(const BestResponseOracle& oracle,
+                                                           const BrRequest& ego_req,
+                                                           const BrRequest& opp_req,
+                                                           bool parallel) {
+  BestResponse ego_br, opp_br;
+  if (!parallel) {
+    ego_br = oracle.train(ego_req);
+    opp_br = oracle.train(opp_req);
+    return {std::move(ego_br), std::move(opp_br)};
+  }
+  // The two BRs are independent; at these sizes each is bound by op dispatch on one core,
+  // so two threads nearly halve the wall time. The cores are split between them, BLAS
+  // pool included (stlgame/threads.h).
+  const ScopedThreadSplit split(2);
+  std::exception_ptr error;
+  std::thread worker([&]() {
+    try {
+      split.enter_worker();
+      opp_br = oracle.train(opp_req);
+    } catch (...) {
+      error = std::current_exception();
+    }
+  });
+  try {
+    ego_br = oracle.train(ego_req);
+  } catch (...) {
+    worker.join();
+    throw;
+  }
+  worker.join();
+  if (error) std::rethrow_exception(error);
+  return {std::move(ego_br), std::move(opp_br)};
+}
+
 std::string StlFspProblem::policy_path(const std::string& dir, Role role, size_t index) {
   char name[32];
   std::snprintf(name, sizeof name, "%s_%03zu.pt", role == Role::kEgo ? "ego" : "opp", index);
@@ -118,33 +152,8 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                     progress_};
   if (iteration == 0) ego_req.warm_start.reset(), opp_req.warm_start.reset();
 
-  BestResponse ego_br, opp_br;
-  if (options_.parallel_best_responses) {
-    // The two BRs of an iteration are independent; at these sizes each is bound by op
-    // dispatch on one core, so two threads nearly halve the wall time. The cores are split
-    // between them, BLAS pool included (stlgame/threads.h).
-    const ScopedThreadSplit split(2);
-    std::exception_ptr error;
-    std::thread worker([&]() {
-      try {
-        split.enter_worker();
-        opp_br = oracle_.train(opp_req);
-      } catch (...) {
-        error = std::current_exception();
-      }
-    });
-    try {
-      ego_br = oracle_.train(ego_req);
-    } catch (...) {
-      worker.join();
-      throw;
-    }
-    worker.join();
-    if (error) std::rethrow_exception(error);
-  } else {
-    ego_br = oracle_.train(ego_req);
-    opp_br = oracle_.train(opp_req);
-  }
+  auto [ego_br, opp_br] =
+      train_best_responses(oracle_, ego_req, opp_req, options_.parallel_best_responses);
   for (auto* br : {&ego_br, &opp_br}) simulated_steps_ += br->simulated_steps;
   if (!policy_dir_.empty()) {
     ego_br.policy.save(policy_path(policy_dir_, Role::kEgo, index));

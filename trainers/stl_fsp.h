@@ -8,12 +8,20 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "trainers/best_response.h"
 #include "trainers/fictitious_play.h"
 
 namespace stlgame::trainers {
+
+// BR_ego and BR_opp of one FSP iteration, on two threads that split the cores when
+// `parallel` (an exception in either is rethrown after both finish), else one after the
+// other.
+std::pair<BestResponse, BestResponse> train_best_responses(const BestResponseOracle& oracle,
+                                                           const BrRequest& ego_req,
+                                                           const BrRequest& opp_req, bool parallel);
 
 struct StlFspOptions {
   int64_t init = 0;  // initial-condition pair
