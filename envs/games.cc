@@ -5,6 +5,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <mutex>
@@ -139,9 +140,7 @@ class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction
     });
     ctx->save_for_backward({state, action});
     ctx->saved_data["dt"] = dt;
-    ctx->saved_data["p"] = std::vector<double>{p.wheelbase,      p.steer_min,      p.steer_max,
-                                               p.steer_rate_min, p.steer_rate_max, p.v_min,
-                                               p.v_max,          p.v_switch,       p.a_max};
+    ctx->saved_data["p"] = pack(p);
     return next;
   }
 
@@ -151,8 +150,7 @@ class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction
     const auto saved = ctx->get_saved_variables();
     const at::Tensor &state = saved[0], &action = saved[1];
     const double dt = ctx->saved_data["dt"].toDouble();
-    const auto pv = ctx->saved_data["p"].toDoubleVector();
-    const VehicleParams p{pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6], pv[7], pv[8]};
+    const VehicleParams p = unpack(ctx->saved_data["p"].toDoubleVector());
     const at::Tensor g = grads[0].contiguous();
     at::Tensor d_state = at::empty_like(state), d_action = at::empty_like(action);
     AT_DISPATCH_FLOATING_TYPES(state.scalar_type(), "vehicle_step_backward", [&] {
@@ -181,6 +179,25 @@ class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction
   }
 
  private:
+  // The parameters travel to backward in saved_data, which holds IValues: one field list
+  // for both directions.
+  static std::array<double*, 9> fields(VehicleParams& p) {
+    return {&p.wheelbase, &p.steer_min, &p.steer_max, &p.steer_rate_min, &p.steer_rate_max,
+            &p.v_min,     &p.v_max,     &p.v_switch,  &p.a_max};
+  }
+  static std::vector<double> pack(VehicleParams p) {
+    std::vector<double> v;
+    for (const double* f : fields(p)) v.push_back(*f);
+    return v;
+  }
+  static VehicleParams unpack(const std::vector<double>& v) {
+    VehicleParams p;
+    const auto f = fields(p);
+    STLGAME_CHECK(v.size() == f.size(), "vehicle parameters: wrong field count");
+    for (size_t k = 0; k < v.size(); ++k) *f[k] = v[k];
+    return p;
+  }
+
   // A constraint function's value and its partial derivatives, as the tensor ops give them.
   // Comparisons and the limit are in the data's precision T with the parameters rounded to
   // T, as a T tensor compared with a double scalar is, so that every branch and kink is
