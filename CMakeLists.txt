@@ -86,6 +86,7 @@ stlgame_use_pch(stlgame_policies)
 add_library(stlgame_trainers
   trainers/rollout.cc
   trainers/fictitious_play.cc
+  trainers/matrix_game.cc
   trainers/gradient_best_response.cc
   trainers/stl_fsp.cc
   trainers/ppo_best_response.cc

@@ -335,7 +335,9 @@ void run_exploit(const ExploitArgs& args) {
   }
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
   const auto rule = run.averaging;
-  const std::vector<double> weights = run.average_weights(k);  // the averages of iteration k
+  // the averages of iteration k
+  const std::vector<double> ego_weights = run.average_weights(k, Role::kEgo);
+  const std::vector<double> opp_weights = run.average_weights(k, Role::kOpp);
 
   trainers::GradientBrOptions br = gradient_options(config);
   br.restarts = args.restarts;
@@ -353,7 +355,7 @@ void run_exploit(const ExploitArgs& args) {
                br.restarts, br.epochs, k);
   // Iteration k of the same loop, from the state it started with, computes exactly the
   // quantities the run logged (the history entries before k only fix the iteration count).
-  trainers::FspState start{weights, weights, std::vector<trainers::IterationSummary>(k)};
+  trainers::FspState start{ego_weights, opp_weights, std::vector<trainers::IterationSummary>(k)};
   const trainers::FspState after =
       trainers::run_fictitious_play(problem, {k + 1, rule}, std::move(start));
   const trainers::IterationSummary& s = after.history.back();
@@ -406,7 +408,9 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--seed", c.seed, "random seed")->capture_default_str();
   cmd->add_option("--out", args->out, "new run folder");
   cmd->add_option("--resume", args->resume, "continue the run in this folder");
-  cmd->add_option("--averaging", c.averaging, "uniform (the paper's eq.) | gwfp (alpha = 2/(k+2))")
+  cmd->add_option("--averaging", c.averaging,
+                  "uniform (the paper's eq.) | gwfp (alpha = 2/(k+2)) | nash (Nash of the "
+                  "restricted game of all policies so far: double oracle / PSRO)")
       ->capture_default_str();
   cmd->add_option("--epochs", c.epochs, "BR training epochs")->capture_default_str();
   cmd->add_option("--lr", c.lr, "Adam learning rate")->capture_default_str();

@@ -139,9 +139,24 @@ RunFolder RunFolder::open(const std::string& dir) {
   return run;
 }
 
-std::vector<double> RunFolder::average_weights(int k) const {
+std::vector<double> RunFolder::average_weights(int k, Role role) const {
   STLGAME_CHECK(k >= 0 && k <= done(), "iteration within the run");
-  if (k == done()) return state.ego_weights;  // both players share the rule, hence the weights
+  if (k == done()) return role == Role::kEgo ? state.ego_weights : state.opp_weights;
+  if (averaging == trainers::AveragingRule::kRestrictedNash) {
+    // The restricted game of iteration k: policies 0..k of each player, solved as the
+    // loop solved it (the same rollouts, so the same weights).
+    const auto options = at::TensorOptions().dtype(scalar_type(config));
+    std::vector<policies::LstmStack> ego, opp;
+    for (int i = 0; i <= k; ++i) {
+      ego.push_back(policy(Role::kEgo, i, options));
+      opp.push_back(policy(Role::kOpp, i, options));
+    }
+    const size_t n = static_cast<size_t>(k) + 1;
+    auto [x, y] = trainers::restricted_nash_weights(
+        trainers::population_payoffs(scenario, init, ego, opp, options), n, n);
+    return role == Role::kEgo ? x : y;
+  }
+  // uniform and gwfp give both players the same weights
   std::vector<double> weights{1.0};
   for (int j = 0; j < k; ++j) weights = trainers::updated_weights(weights, j, averaging);
   return weights;
@@ -209,7 +224,7 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
     case RunSelection::Kind::kAverage: {
       const int k = sel.first < 0 ? run.done() : sel.first;
       check(k, "iteration");
-      weights = run.average_weights(k);
+      weights = run.average_weights(k, role);
       for (int i = 0; i <= k; ++i) parts.push_back(run.policy(role, i, options));
       break;
     }

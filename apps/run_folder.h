@@ -54,8 +54,9 @@ struct RunFolder {
   // UserError if `dir` is not a run folder or its files do not read.
   static RunFolder open(const std::string& dir);
 
-  // The averages of iteration k (k in 0..done).
-  std::vector<double> average_weights(int k) const;
+  // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k
+  // answered. Under the 'nash' rule this solves the restricted game of policies 0..k.
+  std::vector<double> average_weights(int k, trainers::Role role) const;
   policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
 };
 

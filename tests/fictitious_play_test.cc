@@ -5,6 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cstdlib>
+#include <utility>
+
+#include "trainers/matrix_game.h"
 
 namespace stlgame::trainers {
 namespace {
@@ -20,6 +24,13 @@ class MatrixGame final : public FspProblem {
     (mixed(ego_w, ego_, a_.rows()).transpose() * a_).minCoeff(&best_col);
     ego_.push_back(static_cast<int>(best_row));
     opp_.push_back(static_cast<int>(best_col));
+  }
+  std::vector<double> payoff_matrix() override {
+    std::vector<double> out;
+    for (int i : ego_) {
+      for (int j : opp_) out.push_back(a_(i, j));
+    }
+    return out;
   }
   double utility(const std::vector<double>& ego_w, const std::vector<double>& opp_w) override {
     return mixed(ego_w, ego_, a_.rows()).dot(a_ * mixed(opp_w, opp_, a_.cols()));
@@ -89,6 +100,101 @@ TEST(FictitiousPlay, BiasedMatchingPenniesApproachesItsMixedEquilibrium) {
   EXPECT_LT(game.exploitability(x, y), 0.05);
 }
 
+// Row-major copy of an Eigen matrix, for solve_zero_sum.
+std::vector<double> row_major(const Eigen::MatrixXd& a) {
+  std::vector<double> out;
+  for (Eigen::Index i = 0; i < a.rows(); ++i) {
+    for (Eigen::Index j = 0; j < a.cols(); ++j) out.push_back(a(i, j));
+  }
+  return out;
+}
+
+void expect_strategy(const std::vector<double>& got, const std::vector<double>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], want[i], 1e-12) << "entry " << i;
+}
+
+TEST(ZeroSumSolver, KnownEquilibria) {
+  ZeroSumSolution rps = solve_zero_sum(row_major(rock_paper_scissors()), 3, 3);
+  expect_strategy(rps.row, {1.0 / 3, 1.0 / 3, 1.0 / 3});
+  expect_strategy(rps.col, {1.0 / 3, 1.0 / 3, 1.0 / 3});
+  EXPECT_NEAR(rps.value, 0.0, 1e-12);
+  // Biased matching pennies: x = y = (0.4, 0.6), value 0.2.
+  ZeroSumSolution mp = solve_zero_sum({2, -1, -1, 1}, 2, 2);
+  expect_strategy(mp.row, {0.4, 0.6});
+  expect_strategy(mp.col, {0.4, 0.6});
+  EXPECT_NEAR(mp.value, 0.2, 1e-12);
+  // A saddle point: row 2 dominates, column 2 answers it; value 2.
+  ZeroSumSolution saddle = solve_zero_sum({3, 1, 4, 2}, 2, 2);
+  expect_strategy(saddle.row, {0, 1});
+  expect_strategy(saddle.col, {0, 1});
+  EXPECT_NEAR(saddle.value, 2.0, 1e-12);
+  // 2 x 4, by hand: the row player's lower envelope peaks where columns 2 (1 + 2p) and
+  // 3 (6 - 5p) cross, p = 5/7, value 17/7; the column player mixes them (5/7, 2/7).
+  ZeroSumSolution wide = solve_zero_sum({2, 3, 1, 5, 4, 1, 6, 0}, 2, 4);
+  expect_strategy(wide.row, {5.0 / 7, 2.0 / 7});
+  expect_strategy(wide.col, {0, 5.0 / 7, 2.0 / 7, 0});
+  EXPECT_NEAR(wide.value, 17.0 / 7, 1e-12);
+}
+
+TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
+  // Constant game: every profile is an equilibrium; the value is the constant.
+  ZeroSumSolution flat = solve_zero_sum({0.7, 0.7, 0.7, 0.7, 0.7, 0.7}, 2, 3);
+  EXPECT_NEAR(flat.value, 0.7, 1e-12);
+  // RPS with rock duplicated (an FSP population repeats policies): value still 0.
+  Eigen::MatrixXd dup(4, 3);
+  dup << 0, -1, 1, 0, -1, 1, 1, 0, -1, -1, 1, 0;
+  ZeroSumSolution d = solve_zero_sum(row_major(dup), 4, 3);
+  EXPECT_NEAR(d.value, 0.0, 1e-12);
+  EXPECT_NEAR(d.row[0] + d.row[1], 1.0 / 3, 1e-12);
+  // Random games of FSP-population size: neither player gains by deviating.
+  std::srand(7);
+  for (const auto& [m, n] : std::vector<std::pair<int, int>>{{40, 40}, {51, 51}, {7, 30}}) {
+    const Eigen::MatrixXd a = Eigen::MatrixXd::Random(m, n);
+    const ZeroSumSolution s = solve_zero_sum(row_major(a), m, n);
+    const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), m), y(s.col.data(), n);
+    EXPECT_NEAR(x.sum(), 1.0, 1e-12);
+    EXPECT_NEAR(y.sum(), 1.0, 1e-12);
+    EXPECT_GE(x.minCoeff(), 0.0);
+    EXPECT_GE(y.minCoeff(), 0.0);
+    EXPECT_LT((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), 1e-10) << m << "x" << n;
+    EXPECT_NEAR(s.value, x.dot(a * y), 1e-12);
+  }
+}
+
+TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {
+  // Double oracle with exact BRs: R vs R gives P, P vs P gives S (E = 2 both times);
+  // with all three actions in the populations the restricted Nash is the true one.
+  MatrixGame game(rock_paper_scissors());
+  FspOptions options;
+  options.iterations = 4;
+  options.averaging = AveragingRule::kRestrictedNash;
+  const FspState state = run_fictitious_play(game, options, FspState{});
+  EXPECT_DOUBLE_EQ(state.history[0].exploitability, 2.0);
+  EXPECT_DOUBLE_EQ(state.history[1].exploitability, 2.0);
+  EXPECT_NEAR(state.history[2].exploitability, 0.0, 1e-12);
+  EXPECT_NEAR(state.history[3].exploitability, 0.0, 1e-12);
+  const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 3);
+  const Eigen::VectorXd y = MatrixGame::mixed(state.opp_weights, game.opp(), 3);
+  EXPECT_NEAR(game.exploitability(x, y), 0.0, 1e-12);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(x(i), 1.0 / 3.0, 1e-12);
+}
+
+TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {
+  Eigen::MatrixXd a(2, 2);
+  a << 2, -1, -1, 1;
+  MatrixGame game(a);
+  FspOptions options;
+  options.iterations = 5;
+  options.averaging = AveragingRule::kRestrictedNash;
+  const FspState state = run_fictitious_play(game, options, FspState{});
+  const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 2);
+  const Eigen::VectorXd y = MatrixGame::mixed(state.opp_weights, game.opp(), 2);
+  EXPECT_NEAR(x(0), 0.4, 1e-12);
+  EXPECT_NEAR(y(0), 0.4, 1e-12);
+  EXPECT_NEAR(game.exploitability(x, y), 0.0, 1e-12);
+}
+
 TEST(FictitiousPlay, AveragingRules) {
   EXPECT_EQ(updated_weights({1.0}, 0, AveragingRule::kUniform), (std::vector<double>{0.5, 0.5}));
   const auto w = updated_weights({0.5, 0.5}, 1, AveragingRule::kUniform);
@@ -100,6 +206,8 @@ TEST(FictitiousPlay, AveragingRules) {
   EXPECT_DOUBLE_EQ(g[1], 1.0 / 3.0);
   EXPECT_DOUBLE_EQ(g[2], 2.0 / 3.0);
   EXPECT_THROW(parse_averaging_rule("mean"), std::runtime_error);
+  EXPECT_EQ(parse_averaging_rule("nash"), AveragingRule::kRestrictedNash);
+  EXPECT_EQ(to_string(AveragingRule::kRestrictedNash), "nash");
 }
 
 TEST(FictitiousPlay, ResumingFromAStateContinuesTheSameCurve) {

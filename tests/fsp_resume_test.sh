@@ -2,15 +2,16 @@
 # Kill an FSP run with SIGKILL at several moments, resume it each time, and check that
 # (1) every file in the run folder parses (complete or absent), and (2) the final
 # exploitability curve equals that of a run that was never killed.
-# Usage: fsp_resume_test.sh STLGAME SCENARIO
+# Usage: fsp_resume_test.sh STLGAME SCENARIO [extra fsp flags, e.g. --averaging nash]
 set -u
 bin=$1
 scenario=$2
+shift 2
 checker=$(dirname "$0")/check_run_folder.py
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25 --seed 3 --no-plots
-      --plot-samples 2)
+      --plot-samples 2 "$@")
 
 t0=$(date +%s.%N)
 "$bin" "${args[@]}" --out "$tmp/whole" >/dev/null 2>"$tmp/whole.log" || { cat "$tmp/whole.log"; exit 1; }

@@ -82,6 +82,14 @@ class GradientBestResponse final : public BestResponseOracle {
   GradientBrOptions options_;
 };
 
+// Ego hard robustness of each pair p of components (ego_rows[p] of `ego`, opp_rows[p] of
+// `opp`), one batch row per pair.
+std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
+                                    const policies::LstmStack& ego, const policies::LstmStack& opp,
+                                    const std::vector<int64_t>& ego_rows,
+                                    const std::vector<int64_t>& opp_rows, at::TensorOptions options,
+                                    int64_t* simulated_steps = nullptr);
+
 // Expected ego hard robustness of (ego mixture, opponent mixture), exact over both
 // mixtures: every pair of components with non-zero weight is one batch row.
 double expected_robustness(const envs::Scenario& scenario, int64_t init,

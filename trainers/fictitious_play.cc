@@ -1,8 +1,10 @@
 #include "trainers/fictitious_play.h"
 
 #include <chrono>
+#include <tuple>
 
 #include "stlgame/error.h"
+#include "trainers/matrix_game.h"
 
 namespace stlgame::trainers {
 
@@ -11,14 +13,34 @@ std::string to_string(Role role) { return role == Role::kEgo ? "ego" : "opp"; }
 AveragingRule parse_averaging_rule(const std::string& name) {
   if (name == "uniform") return AveragingRule::kUniform;
   if (name == "gwfp") return AveragingRule::kGeneralizedWeakened;
-  throw UserError("unknown averaging rule '" + name + "' (expected 'uniform' or 'gwfp')");
+  if (name == "nash") return AveragingRule::kRestrictedNash;
+  throw UserError("unknown averaging rule '" + name + "' (expected 'uniform', 'gwfp' or 'nash')");
 }
 
 std::string to_string(AveragingRule rule) {
-  return rule == AveragingRule::kUniform ? "uniform" : "gwfp";
+  switch (rule) {
+    case AveragingRule::kUniform:
+      return "uniform";
+    case AveragingRule::kGeneralizedWeakened:
+      return "gwfp";
+    case AveragingRule::kRestrictedNash:
+      return "nash";
+  }
+  return "?";
+}
+
+std::vector<double> FspProblem::payoff_matrix() {
+  throw UserError("the 'nash' averaging rule needs a problem that has a payoff matrix");
+}
+
+std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
+    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count) {
+  ZeroSumSolution s = solve_zero_sum(payoffs, ego_count, opp_count);
+  return {std::move(s.row), std::move(s.col)};
 }
 
 std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule) {
+  STLGAME_CHECK(rule != AveragingRule::kRestrictedNash, "the nash rule needs the payoff matrix");
   std::vector<double> out(weights.size() + 1);
   if (rule == AveragingRule::kUniform) {
     for (double& w : out) w = 1.0 / static_cast<double>(out.size());
@@ -61,8 +83,13 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
     s.gain_ego = s.br_ego_value - s.average_value;
     s.gain_opp = s.average_value - s.br_opp_value;
     s.exploitability = s.gain_ego + s.gain_opp;
-    state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
-    state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);
+    if (options.averaging == AveragingRule::kRestrictedNash) {
+      std::tie(state.ego_weights, state.opp_weights) =
+          restricted_nash_weights(problem.payoff_matrix(), n, n);
+    } else {
+      state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
+      state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);
+    }
     s.simulated_steps = problem.simulated_steps() - steps_before;
     s.wall_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

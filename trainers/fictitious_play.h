@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace stlgame::trainers {
@@ -22,8 +23,11 @@ std::string to_string(Role role);
 enum class AveragingRule {
   kUniform,              // uniform over the initial policy and every BR (the paper's eq.)
   kGeneralizedWeakened,  // pi_{k+1} = (1 - a) pi_k + a BR, a = 2 / (k + 2)
+  // The Nash equilibrium of the restricted game whose strategies are the policies found
+  // so far (the double-oracle / PSRO meta-solver): needs FspProblem::payoff_matrix().
+  kRestrictedNash,
 };
-AveragingRule parse_averaging_rule(const std::string& name);  // "uniform" | "gwfp"
+AveragingRule parse_averaging_rule(const std::string& name);  // "uniform" | "gwfp" | "nash"
 std::string to_string(AveragingRule rule);
 
 class FspProblem {
@@ -36,6 +40,9 @@ class FspProblem {
   // Expected ego utility (rho) when both players play these mixtures.
   virtual double utility(const std::vector<double>& ego_weights,
                          const std::vector<double>& opp_weights) = 0;
+  // The ego's utility of every pure pair (ego policy i, opponent policy j) of the current
+  // populations, row-major [ego x opp]; only the kRestrictedNash rule asks for it.
+  virtual std::vector<double> payoff_matrix();
   // Simulated joint environment steps so far (0 for problems without a simulator).
   virtual int64_t simulated_steps() const { return 0; }
 };
@@ -74,7 +81,11 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
                              const IterationCallback& callback = {});
 
 // The averaging rule's weights after appending one BR to a population with `weights`,
-// at iteration k.
+// at iteration k (uniform and gwfp: the rule depends on nothing else).
 std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule);
+
+// Both players' restricted-game Nash weights for a payoff matrix [ego x opp], row-major.
+std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
+    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count);
 
 }  // namespace stlgame::trainers

@@ -134,6 +134,23 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   return out;
 }
 
+std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
+                                    const policies::LstmStack& ego, const policies::LstmStack& opp,
+                                    const std::vector<int64_t>& ego_rows,
+                                    const std::vector<int64_t>& opp_rows, at::TensorOptions options,
+                                    int64_t* simulated_steps) {
+  STLGAME_CHECK(!ego_rows.empty() && ego_rows.size() == opp_rows.size(), "one row per pair");
+  at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
+  const policies::LstmStack ego_stack = ego.to(options), opp_stack = opp.to(options);
+  const int64_t batch = static_cast<int64_t>(ego_rows.size());
+  const RolloutResult r =
+      rollout(scenario, init, batch, {&ego_stack, long_tensor(ego_rows)},
+              {&opp_stack, long_tensor(opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
+  if (simulated_steps) *simulated_steps += r.simulated_steps;
+  const at::Tensor rho = r.robustness.rho.to(at::kDouble).contiguous();
+  return {rho.data_ptr<double>(), rho.data_ptr<double>() + batch};
+}
+
 double expected_robustness(const envs::Scenario& scenario, int64_t init,
                            const policies::MixturePolicy& ego, const policies::MixturePolicy& opp,
                            at::TensorOptions options, int64_t* simulated_steps) {
@@ -149,15 +166,11 @@ double expected_robustness(const envs::Scenario& scenario, int64_t init,
     }
   }
   STLGAME_CHECK(!weights.empty(), "mixtures without weight");
-  at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
-  const policies::LstmStack ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
-  const int64_t batch = static_cast<int64_t>(weights.size());
-  const RolloutResult r =
-      rollout(scenario, init, batch, {&ego_stack, long_tensor(ego_rows)},
-              {&opp_stack, long_tensor(opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
-  if (simulated_steps) *simulated_steps += r.simulated_steps;
-  const at::Tensor w = at::tensor(at::ArrayRef<double>(weights), at::kDouble);
-  return (r.robustness.rho.to(at::kDouble) * w).sum().item<double>();
+  const std::vector<double> rho = pair_robustness(scenario, init, ego.stack, opp.stack, ego_rows,
+                                                  opp_rows, options, simulated_steps);
+  double sum = 0;
+  for (size_t p = 0; p < rho.size(); ++p) sum += rho[p] * weights[p];
+  return sum;
 }
 
 }  // namespace stlgame::trainers

@@ -45,6 +45,22 @@ std::pair<BestResponse, BestResponse> train_best_responses(const BestResponseOra
   return {std::move(ego_br), std::move(opp_br)};
 }
 
+std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t init,
+                                       const std::vector<policies::LstmStack>& ego,
+                                       const std::vector<policies::LstmStack>& opp,
+                                       at::TensorOptions options, int64_t* simulated_steps) {
+  std::vector<int64_t> ego_rows, opp_rows;
+  for (size_t i = 0; i < ego.size(); ++i) {
+    for (size_t j = 0; j < opp.size(); ++j) {
+      ego_rows.push_back(static_cast<int64_t>(i));
+      opp_rows.push_back(static_cast<int64_t>(j));
+    }
+  }
+  return pair_robustness(scenario, init, policies::LstmStack::concat(ego),
+                         policies::LstmStack::concat(opp), ego_rows, opp_rows, options,
+                         simulated_steps);
+}
+
 std::string StlFspProblem::policy_path(const std::string& dir, Role role, size_t index) {
   char name[32];
   std::snprintf(name, sizeof name, "%s_%03zu.pt", role == Role::kEgo ? "ego" : "opp", index);
@@ -164,6 +180,11 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   opp_.push_back(opp_br.policy);
   last_ego_ = std::move(ego_br);
   last_opp_ = std::move(opp_br);
+}
+
+std::vector<double> StlFspProblem::payoff_matrix() {
+  return population_payoffs(scenario_, options_.init, ego_, opp_,
+                            at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
 }
 
 double StlFspProblem::utility(const std::vector<double>& ego_weights,

@@ -23,6 +23,14 @@ std::pair<BestResponse, BestResponse> train_best_responses(const BestResponseOra
                                                            const BrRequest& ego_req,
                                                            const BrRequest& opp_req, bool parallel);
 
+// The ego's hard robustness of every pair (ego[i], opp[j]), row-major [ego x opp]: the
+// restricted game that the 'nash' averaging rule solves. One batch row per pair.
+std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t init,
+                                       const std::vector<policies::LstmStack>& ego,
+                                       const std::vector<policies::LstmStack>& opp,
+                                       at::TensorOptions options,
+                                       int64_t* simulated_steps = nullptr);
+
 struct StlFspOptions {
   int64_t init = 0;  // initial-condition pair
   uint64_t seed = 0;
@@ -40,6 +48,7 @@ class StlFspProblem final : public FspProblem {
                           const std::vector<double>& opp_weights, int iteration) override;
   double utility(const std::vector<double>& ego_weights,
                  const std::vector<double>& opp_weights) override;
+  std::vector<double> payoff_matrix() override;
   int64_t simulated_steps() const override { return simulated_steps_; }
 
   // Reloads the first `count` policies of each population from policy_dir (resume).

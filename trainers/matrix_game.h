@@ -1,0 +1,24 @@
+// Exact equilibria of finite two-player zero-sum games, for the restricted-game ("nash")
+// averaging rule of the FSP loop: the meta-game whose strategies are the BRs found so far
+// (the double-oracle / PSRO meta-solver), and for tests.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+namespace stlgame::trainers {
+
+struct ZeroSumSolution {
+  std::vector<double> row;  // the maximiser's mixed strategy (rows), sums to 1
+  std::vector<double> col;  // the minimiser's mixed strategy (columns), sums to 1
+  double value = 0;         // row^T A col: the game's value
+};
+
+// A Nash equilibrium of the zero-sum game where the row player maximises row^T A col,
+// A row-major with `rows` x `cols` finite entries. Solved exactly as a linear program
+// (dense simplex with Bland's rule, so it terminates on degenerate games); the result is
+// checked to be an equilibrium to 1e-9 of A's range. Among several equilibria it returns
+// a vertex of the polytope.
+ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols);
+
+}  // namespace stlgame::trainers
