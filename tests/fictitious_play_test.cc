@@ -83,12 +83,16 @@ TEST(FictitiousPlay, RockPaperScissorsConvergesToUniform) {
   }
 }
 
-TEST(FictitiousPlay, BiasedMatchingPenniesApproachesItsMixedEquilibrium) {
-  // Ego wins 2 on (H, H), 1 on (T, T), loses 1 otherwise: equilibrium x = y = (0.4, 0.6),
-  // value 0.2.
+// Ego wins 2 on (H, H), 1 on (T, T), loses 1 otherwise: equilibrium x = y = (0.4, 0.6),
+// value 0.2.
+Eigen::MatrixXd biased_matching_pennies() {
   Eigen::MatrixXd a(2, 2);
   a << 2, -1, -1, 1;
-  MatrixGame game(a);
+  return a;
+}
+
+TEST(FictitiousPlay, BiasedMatchingPenniesApproachesItsMixedEquilibrium) {
+  MatrixGame game(biased_matching_pennies());
   FspOptions options;
   options.iterations = 3000;
   const FspState state = run_fictitious_play(game, options, FspState{});
@@ -119,8 +123,7 @@ TEST(ZeroSumSolver, KnownEquilibria) {
   expect_strategy(rps.row, {1.0 / 3, 1.0 / 3, 1.0 / 3});
   expect_strategy(rps.col, {1.0 / 3, 1.0 / 3, 1.0 / 3});
   EXPECT_NEAR(rps.value, 0.0, 1e-12);
-  // Biased matching pennies: x = y = (0.4, 0.6), value 0.2.
-  ZeroSumSolution mp = solve_zero_sum({2, -1, -1, 1}, 2, 2);
+  ZeroSumSolution mp = solve_zero_sum(row_major(biased_matching_pennies()), 2, 2);
   expect_strategy(mp.row, {0.4, 0.6});
   expect_strategy(mp.col, {0.4, 0.6});
   EXPECT_NEAR(mp.value, 0.2, 1e-12);
@@ -181,9 +184,7 @@ TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {
-  Eigen::MatrixXd a(2, 2);
-  a << 2, -1, -1, 1;
-  MatrixGame game(a);
+  MatrixGame game(biased_matching_pennies());
   FspOptions options;
   options.iterations = 5;
   options.averaging = AveragingRule::kRestrictedNash;
