@@ -267,6 +267,7 @@ void run_fsp(FspArgs args) {
   Progress progress(config.iterations);
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
                                       dtype};
+  fsp_options.warm_from_best_member = config.warm_start_from == "best";
   trainers::StlFspProblem problem(
       scenario, *oracle, fsp_options, dir + "/policies",
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
@@ -317,6 +318,7 @@ struct ExploitArgs {
   int restarts = 4;
   int epochs = 400;
   uint64_t seed = 12345;
+  bool from_population = false;
   std::string out;
 };
 
@@ -342,17 +344,22 @@ void run_exploit(const ExploitArgs& args) {
   trainers::GradientBrOptions br = gradient_options(config);
   br.restarts = args.restarts;
   br.epochs = args.epochs;
-  br.warm_start = false;  // fresh BRs, from scratch
+  // Fresh BRs from scratch; --from-population adds one restart (restart 0) that starts
+  // from the best population member against the other's average.
+  br.warm_start = args.from_population;
+  if (args.from_population) br.restarts += 1;
   const trainers::GradientBestResponse oracle(br);
-  trainers::StlFspProblem problem(scenario, oracle,
-                                  {config.init, args.seed, true, config.hidden, br.dtype}, "");
+  trainers::StlFspOptions fsp_options{config.init, args.seed, true, config.hidden, br.dtype};
+  fsp_options.warm_from_best_member = args.from_population;
+  trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
   Progress progress(1);
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
-               "[exploit] training fresh BRs (%d restarts x %d epochs) against the "
-               "averages of iteration %d\n",
-               br.restarts, br.epochs, k);
+               "[exploit] training fresh BRs (%d restarts from scratch%s x %d epochs) against "
+               "the averages of iteration %d\n",
+               args.restarts, args.from_population ? " + 1 from the best population member" : "",
+               br.epochs, k);
   // Iteration k of the same loop, from the state it started with, computes exactly the
   // quantities the run logged (the history entries before k only fix the iteration count).
   trainers::FspState start{ego_weights, opp_weights, std::vector<trainers::IterationSummary>(k)};
@@ -361,7 +368,8 @@ void run_exploit(const ExploitArgs& args) {
   const trainers::IterationSummary& s = after.history.back();
   nlohmann::json j = summary_json(s);
   j["run"] = dir;
-  j["restarts"] = br.restarts;
+  j["restarts"] = args.restarts;  // from scratch
+  j["from_population"] = args.from_population;
   j["epochs"] = br.epochs;
   j["seed"] = args.seed;
   j["logged_exploitability"] =
@@ -389,6 +397,9 @@ void register_exploit_command(CLI::App& app) {
   cmd->add_option("--restarts", args->restarts, "BR initialisations")->capture_default_str();
   cmd->add_option("--epochs", args->epochs, "BR epochs")->capture_default_str();
   cmd->add_option("--seed", args->seed, "seed of the fresh BRs")->capture_default_str();
+  cmd->add_flag("--from-population", args->from_population,
+                "one more restart per BR, started from the population member that does best "
+                "against the other's average (so no gain is below 0)");
   cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
   cmd->callback([args]() { run_exploit(*args); });
 }
@@ -416,7 +427,12 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--lr", c.lr, "Adam learning rate")->capture_default_str();
   cmd->add_option("--restarts", c.restarts, "BR initialisations, best on hard robustness kept")
       ->capture_default_str();
-  cmd->add_flag("--warm-start", c.warm_start, "start restart 0 from the previous BR of the role");
+  cmd->add_flag("--warm-start", c.warm_start,
+                "start restart 0 from a policy of the role's population");
+  cmd->add_option("--warm-start-from", c.warm_start_from,
+                  "with --warm-start: previous (the previous BR) | best (the member that does "
+                  "best against the other's average)")
+      ->capture_default_str();
   cmd->add_option("--train-semantics", c.train_semantics, "hard | lse (training only)")
       ->capture_default_str();
   cmd->add_option("--temperature", c.temperature, "LSE temperature for training")

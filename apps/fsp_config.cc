@@ -39,6 +39,7 @@ void visit(Self& c, Visitor&& v) {
   v("lr", c.lr);
   v("restarts", c.restarts);
   v("warm_start", c.warm_start);
+  v("warm_start_from", c.warm_start_from);
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
@@ -91,6 +92,9 @@ void FspConfig::validate() const {
   if (epochs < 1) throw UserError("--epochs must be >= 1");
   if (!(lr > 0) || !std::isfinite(lr)) throw UserError("--lr must be > 0");
   if (restarts < 1) throw UserError("--restarts must be >= 1");
+  if (warm_start_from != "previous" && warm_start_from != "best") {
+    throw UserError("--warm-start-from must be previous or best, got '" + warm_start_from + "'");
+  }
   stl::parse_semantics(train_semantics);
   if (!(temperature > 0) || !std::isfinite(temperature)) {
     throw UserError("--temperature must be > 0");

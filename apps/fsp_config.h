@@ -7,7 +7,6 @@
 #include <cstdint>
 #include <string>
 
-
 namespace stlgame::apps {
 
 // Every setting of a run. Written to RUN/config.yaml and read back by --resume.
@@ -22,6 +21,7 @@ struct FspConfig {
   double lr = 1e-3;
   int restarts = 4;
   bool warm_start = false;
+  std::string warm_start_from = "previous";  // previous | best (the best population member)
   std::string train_semantics = "lse";
   double temperature = 10.0;
   int64_t opponent_samples = 0;

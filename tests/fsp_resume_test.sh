@@ -74,3 +74,17 @@ assert j["iteration"] == 4, j
 assert abs(j["exploitability"] - j["logged_exploitability"]) < 1e-6, j
 print("ok: exploit reproduces the logged exploitability with the run's own seed")
 PY
+
+# --from-population seeds one restart with the population member that does best against
+# the other's average; a member is never worse than a mixture of members, so even one
+# epoch gives gains >= 0 (up to float32 round-off between batch layouts). A random
+# restart alone would usually give negative gains here.
+"$bin" --threads 1 exploit --run "$tmp/whole" --restarts 1 --epochs 1 --from-population \
+  --out "$tmp/pop.json" >/dev/null 2>&1 || { echo "FAIL: exploit --from-population"; exit 1; }
+/usr/bin/python3 - "$tmp/pop.json" <<'PY' || exit 1
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["from_population"] is True and j["restarts"] == 1, j
+assert j["gain_ego"] >= -1e-5 and j["gain_opp"] >= -1e-5, j
+print(f"ok: exploit --from-population gains {j['gain_ego']:.4f}, {j['gain_opp']:.4f} >= 0")
+PY

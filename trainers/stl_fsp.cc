@@ -166,7 +166,12 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                     derived_seed(options_.seed, index, Role::kOpp),
                     opp_.back(),
                     progress_};
-  if (iteration == 0) ego_req.warm_start.reset(), opp_req.warm_start.reset();
+  if (options_.warm_from_best_member) {
+    ego_req.warm_start = ego_[best_member(Role::kEgo, opp_weights)];
+    opp_req.warm_start = opp_[best_member(Role::kOpp, ego_weights)];
+  } else if (iteration == 0) {
+    ego_req.warm_start.reset(), opp_req.warm_start.reset();
+  }
 
   auto [ego_br, opp_br] =
       train_best_responses(oracle_, ego_req, opp_req, options_.parallel_best_responses);
@@ -180,6 +185,38 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   opp_.push_back(opp_br.policy);
   last_ego_ = std::move(ego_br);
   last_opp_ = std::move(opp_br);
+}
+
+size_t StlFspProblem::best_member(Role role, const std::vector<double>& other_weights) {
+  const size_t members = population(role).size();
+  std::vector<int64_t> own_rows, other_rows;
+  std::vector<double> weights;
+  for (size_t i = 0; i < members; ++i) {
+    for (size_t j = 0; j < other_weights.size(); ++j) {
+      if (other_weights[j] == 0.0) continue;
+      own_rows.push_back(static_cast<int64_t>(i));
+      other_rows.push_back(static_cast<int64_t>(j));
+      weights.push_back(other_weights[j]);
+    }
+  }
+  const bool ego = role == Role::kEgo;
+  const Role other = ego ? Role::kOpp : Role::kEgo;
+  const auto own_stack = policies::LstmStack::concat(population(role));
+  const auto other_stack = policies::LstmStack::concat(population(other));
+  const std::vector<double> rho =
+      ego ? pair_robustness(scenario_, options_.init, own_stack, other_stack, own_rows, other_rows,
+                            at::TensorOptions().dtype(options_.dtype), &simulated_steps_)
+          : pair_robustness(scenario_, options_.init, other_stack, own_stack, other_rows, own_rows,
+                            at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
+  std::vector<double> value(members, 0.0);
+  for (size_t p = 0; p < rho.size(); ++p) {
+    value[static_cast<size_t>(own_rows[p])] += (ego ? 1.0 : -1.0) * weights[p] * rho[p];
+  }
+  size_t best = 0;
+  for (size_t i = 1; i < members; ++i) {
+    if (value[i] > value[best]) best = i;
+  }
+  return best;
 }
 
 std::vector<double> StlFspProblem::payoff_matrix() {

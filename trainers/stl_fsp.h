@@ -37,6 +37,10 @@ struct StlFspOptions {
   bool parallel_best_responses = true;  // train BR_ego and BR_opp on two threads
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;
+  // The warm start offered to the oracle (used when its options ask for one): false, the
+  // role's previous BR; true, the role's population member that does best against the
+  // other's average (a BR seeded there never does worse than the population already does).
+  bool warm_from_best_member = false;
 };
 
 class StlFspProblem final : public FspProblem {
@@ -70,6 +74,10 @@ class StlFspProblem final : public FspProblem {
   static std::string policy_path(const std::string& dir, Role role, size_t index);
   // The seed of the policy at `index` of `role`'s population (0 = the initial policy).
   static uint64_t derived_seed(uint64_t seed, size_t index, Role role);
+
+  // The index of `role`'s population member with the highest expected utility for `role`
+  // against the other player's average `other_weights` (ties: the lowest index).
+  size_t best_member(Role role, const std::vector<double>& other_weights);
 
  private:
   const envs::Scenario& scenario_;
