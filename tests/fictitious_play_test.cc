@@ -6,8 +6,11 @@
 
 #include <Eigen/Dense>
 #include <cstdlib>
+#include <fstream>
+#include <string>
 #include <utility>
 
+#include "tests/test_config.h"
 #include "trainers/matrix_game.h"
 
 namespace stlgame::trainers {
@@ -163,6 +166,28 @@ TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
     EXPECT_LT((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), 1e-10) << m << "x" << n;
     EXPECT_NEAR(s.value, x.dot(a * y), 1e-12);
   }
+}
+
+TEST(ZeroSumSolver, DegenerateRestrictedGameFromAVehiclesRun) {
+  // The 52 x 52 restricted game (hard robustness, float32 rollouts) of a vehicles run
+  // under --averaging nash, plus the fresh BRs of its check: 332 pivots, where an earlier
+  // 1e-9 certificate tolerance failed on a gap of 2.3e-9.
+  std::ifstream in(std::string(STLGAME_TEST_DATA_DIR) + "/restricted_game_vehicles_52.txt");
+  size_t m = 0, n = 0;
+  ASSERT_TRUE(in >> m >> n);
+  std::vector<double> a(m * n);
+  for (double& v : a) ASSERT_TRUE(in >> v);
+  const ZeroSumSolution s = solve_zero_sum(a, m, n);
+  const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>
+      payoff(a.data(), static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(n));
+  const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), static_cast<Eigen::Index>(m)),
+      y(s.col.data(), static_cast<Eigen::Index>(n));
+  const double gap = (payoff * y).maxCoeff() - (x.transpose() * payoff).minCoeff();
+  EXPECT_GE(gap, -1e-12);
+  EXPECT_LT(gap, 1e-8);
+  EXPECT_NEAR(s.value, x.dot(payoff * y), 1e-12);
+  EXPECT_LE(s.value, payoff.maxCoeff());
+  EXPECT_GE(s.value, payoff.minCoeff());
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {
