@@ -143,8 +143,15 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
                                                const std::vector<double>& weights) const {
   const auto& pop = population(role);
   STLGAME_CHECK(weights.size() <= pop.size(), "more weights than policies");
-  std::vector<policies::LstmStack> parts(pop.begin(), pop.begin() + weights.size());
-  return {policies::LstmStack::concat(parts), weights};
+  // Components of zero weight are left out: they cannot be played, and a BR would
+  // simulate their rows for nothing (the 'nash' rule's averages have small supports).
+  std::vector<policies::LstmStack> parts;
+  std::vector<double> kept;
+  for (size_t i = 0; i < weights.size(); ++i) {
+    if (weights[i] > 0) parts.push_back(pop[i]), kept.push_back(weights[i]);
+  }
+  STLGAME_CHECK(!parts.empty(), "a mixture with weight");
+  return {policies::LstmStack::concat(parts), kept};
 }
 
 void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,

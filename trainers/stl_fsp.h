@@ -59,6 +59,7 @@ class StlFspProblem final : public FspProblem {
   void load_populations(size_t count) { load_populations_from(policy_dir_, count); }
   void load_populations_from(const std::string& dir, size_t count);
   void set_progress(BrProgressCallback progress) { progress_ = std::move(progress); }
+  // The mixture of `role`'s first weights.size() policies, zero-weight ones left out.
   policies::MixturePolicy mixture(Role role, const std::vector<double>& weights) const;
   const std::vector<policies::LstmStack>& population(Role role) const {
     return role == Role::kEgo ? ego_ : opp_;
