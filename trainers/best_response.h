@@ -82,12 +82,19 @@ class GradientBestResponse final : public BestResponseOracle {
   GradientBrOptions options_;
 };
 
-// Ego hard robustness of each pair p of components (ego_rows[p] of `ego`, opp_rows[p] of
-// `opp`), one batch row per pair.
+// Pairs of components (ego_rows[p], opp_rows[p]), one batch row each, with weights.
+struct PairBatch {
+  std::vector<int64_t> ego_rows, opp_rows;
+  std::vector<double> weights;
+};
+// Every pair (i, j) with ego_weights[i] * opp_weights[j] != 0, weighted by that product.
+PairBatch weighted_pairs(const std::vector<double>& ego_weights,
+                         const std::vector<double>& opp_weights);
+
+// Ego hard robustness of each pair of components of `ego` and `opp` in `pairs`.
 std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
                                     const policies::LstmStack& ego, const policies::LstmStack& opp,
-                                    const std::vector<int64_t>& ego_rows,
-                                    const std::vector<int64_t>& opp_rows, at::TensorOptions options,
+                                    const PairBatch& pairs, at::TensorOptions options,
                                     int64_t* simulated_steps = nullptr);
 
 // Expected ego hard robustness of (ego mixture, opponent mixture), exact over both

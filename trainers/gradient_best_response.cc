@@ -134,18 +134,33 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   return out;
 }
 
+PairBatch weighted_pairs(const std::vector<double>& ego_weights,
+                         const std::vector<double>& opp_weights) {
+  PairBatch pairs;
+  for (size_t i = 0; i < ego_weights.size(); ++i) {
+    for (size_t j = 0; j < opp_weights.size(); ++j) {
+      const double w = ego_weights[i] * opp_weights[j];
+      if (w == 0.0) continue;
+      pairs.ego_rows.push_back(static_cast<int64_t>(i));
+      pairs.opp_rows.push_back(static_cast<int64_t>(j));
+      pairs.weights.push_back(w);
+    }
+  }
+  return pairs;
+}
+
 std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
                                     const policies::LstmStack& ego, const policies::LstmStack& opp,
-                                    const std::vector<int64_t>& ego_rows,
-                                    const std::vector<int64_t>& opp_rows, at::TensorOptions options,
+                                    const PairBatch& pairs, at::TensorOptions options,
                                     int64_t* simulated_steps) {
-  STLGAME_CHECK(!ego_rows.empty() && ego_rows.size() == opp_rows.size(), "one row per pair");
+  STLGAME_CHECK(!pairs.ego_rows.empty() && pairs.ego_rows.size() == pairs.opp_rows.size(),
+                "one row per pair");
   at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
   const policies::LstmStack ego_stack = ego.to(options), opp_stack = opp.to(options);
-  const int64_t batch = static_cast<int64_t>(ego_rows.size());
+  const int64_t batch = static_cast<int64_t>(pairs.ego_rows.size());
   const RolloutResult r =
-      rollout(scenario, init, batch, {&ego_stack, long_tensor(ego_rows)},
-              {&opp_stack, long_tensor(opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
+      rollout(scenario, init, batch, {&ego_stack, long_tensor(pairs.ego_rows)},
+              {&opp_stack, long_tensor(pairs.opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
   if (simulated_steps) *simulated_steps += r.simulated_steps;
   const at::Tensor rho = r.robustness.rho.to(at::kDouble).contiguous();
   return {rho.data_ptr<double>(), rho.data_ptr<double>() + batch};
@@ -154,22 +169,12 @@ std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init
 double expected_robustness(const envs::Scenario& scenario, int64_t init,
                            const policies::MixturePolicy& ego, const policies::MixturePolicy& opp,
                            at::TensorOptions options, int64_t* simulated_steps) {
-  std::vector<int64_t> ego_rows, opp_rows;
-  std::vector<double> weights;
-  for (size_t i = 0; i < ego.weights.size(); ++i) {
-    for (size_t j = 0; j < opp.weights.size(); ++j) {
-      const double w = ego.weights[i] * opp.weights[j];
-      if (w == 0.0) continue;
-      ego_rows.push_back(static_cast<int64_t>(i));
-      opp_rows.push_back(static_cast<int64_t>(j));
-      weights.push_back(w);
-    }
-  }
-  STLGAME_CHECK(!weights.empty(), "mixtures without weight");
-  const std::vector<double> rho = pair_robustness(scenario, init, ego.stack, opp.stack, ego_rows,
-                                                  opp_rows, options, simulated_steps);
+  const PairBatch pairs = weighted_pairs(ego.weights, opp.weights);
+  STLGAME_CHECK(!pairs.weights.empty(), "mixtures without weight");
+  const std::vector<double> rho =
+      pair_robustness(scenario, init, ego.stack, opp.stack, pairs, options, simulated_steps);
   double sum = 0;
-  for (size_t p = 0; p < rho.size(); ++p) sum += rho[p] * weights[p];
+  for (size_t p = 0; p < rho.size(); ++p) sum += rho[p] * pairs.weights[p];
   return sum;
 }
 

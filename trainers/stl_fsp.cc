@@ -49,16 +49,10 @@ std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t i
                                        const std::vector<policies::LstmStack>& ego,
                                        const std::vector<policies::LstmStack>& opp,
                                        at::TensorOptions options, int64_t* simulated_steps) {
-  std::vector<int64_t> ego_rows, opp_rows;
-  for (size_t i = 0; i < ego.size(); ++i) {
-    for (size_t j = 0; j < opp.size(); ++j) {
-      ego_rows.push_back(static_cast<int64_t>(i));
-      opp_rows.push_back(static_cast<int64_t>(j));
-    }
-  }
+  const PairBatch all =
+      weighted_pairs(std::vector<double>(ego.size(), 1.0), std::vector<double>(opp.size(), 1.0));
   return pair_robustness(scenario, init, policies::LstmStack::concat(ego),
-                         policies::LstmStack::concat(opp), ego_rows, opp_rows, options,
-                         simulated_steps);
+                         policies::LstmStack::concat(opp), all, options, simulated_steps);
 }
 
 std::string StlFspProblem::policy_path(const std::string& dir, Role role, size_t index) {
@@ -195,32 +189,22 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
 }
 
 size_t StlFspProblem::best_member(Role role, const std::vector<double>& other_weights) {
-  const size_t members = population(role).size();
-  std::vector<int64_t> own_rows, other_rows;
-  std::vector<double> weights;
-  for (size_t i = 0; i < members; ++i) {
-    for (size_t j = 0; j < other_weights.size(); ++j) {
-      if (other_weights[j] == 0.0) continue;
-      own_rows.push_back(static_cast<int64_t>(i));
-      other_rows.push_back(static_cast<int64_t>(j));
-      weights.push_back(other_weights[j]);
-    }
-  }
+  // Every member of `role` (weight 1) against every component of the other's average.
   const bool ego = role == Role::kEgo;
-  const Role other = ego ? Role::kOpp : Role::kEgo;
-  const auto own_stack = policies::LstmStack::concat(population(role));
-  const auto other_stack = policies::LstmStack::concat(population(other));
+  const std::vector<double> members(population(role).size(), 1.0);
+  const PairBatch pairs =
+      ego ? weighted_pairs(members, other_weights) : weighted_pairs(other_weights, members);
   const std::vector<double> rho =
-      ego ? pair_robustness(scenario_, options_.init, own_stack, other_stack, own_rows, other_rows,
-                            at::TensorOptions().dtype(options_.dtype), &simulated_steps_)
-          : pair_robustness(scenario_, options_.init, other_stack, own_stack, other_rows, own_rows,
-                            at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
-  std::vector<double> value(members, 0.0);
+      pair_robustness(scenario_, options_.init, policies::LstmStack::concat(ego_),
+                      policies::LstmStack::concat(opp_), pairs,
+                      at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
+  std::vector<double> value(members.size(), 0.0);  // role's expected utility per member
   for (size_t p = 0; p < rho.size(); ++p) {
-    value[static_cast<size_t>(own_rows[p])] += (ego ? 1.0 : -1.0) * weights[p] * rho[p];
+    const int64_t member = ego ? pairs.ego_rows[p] : pairs.opp_rows[p];
+    value[static_cast<size_t>(member)] += (ego ? 1.0 : -1.0) * pairs.weights[p] * rho[p];
   }
   size_t best = 0;
-  for (size_t i = 1; i < members; ++i) {
+  for (size_t i = 1; i < value.size(); ++i) {
     if (value[i] > value[best]) best = i;
   }
   return best;
