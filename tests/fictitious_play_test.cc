@@ -168,11 +168,14 @@ TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
   }
 }
 
-TEST(ZeroSumSolver, DegenerateRestrictedGameFromAVehiclesRun) {
-  // The 52 x 52 restricted game (hard robustness, float32 rollouts) of a vehicles run
-  // under --averaging nash, plus the fresh BRs of its check: 332 pivots, where an earlier
-  // 1e-9 certificate tolerance failed on a gap of 2.3e-9.
-  std::ifstream in(std::string(STLGAME_TEST_DATA_DIR) + "/restricted_game_vehicles_52.txt");
+// Restricted games of vehicles runs under --averaging nash (hard robustness from float32
+// rollouts; near-duplicate policies make them degenerate), on which earlier versions of
+// the solver failed their own certificate: 52 x 52 left a gap of 2.3e-9 after 332 pivots,
+// 33 x 33 one of 9e-5 after pivoting on an element near 1e-12.
+class RestrictedGameFromARun : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RestrictedGameFromARun, GivesACertifiedEquilibrium) {
+  std::ifstream in(std::string(STLGAME_TEST_DATA_DIR) + "/" + GetParam());
   size_t m = 0, n = 0;
   ASSERT_TRUE(in >> m >> n);
   std::vector<double> a(m * n);
@@ -184,10 +187,26 @@ TEST(ZeroSumSolver, DegenerateRestrictedGameFromAVehiclesRun) {
       y(s.col.data(), static_cast<Eigen::Index>(n));
   const double gap = (payoff * y).maxCoeff() - (x.transpose() * payoff).minCoeff();
   EXPECT_GE(gap, -1e-12);
-  EXPECT_LT(gap, 1e-8);
+  EXPECT_LT(gap, 1e-10);
   EXPECT_NEAR(s.value, x.dot(payoff * y), 1e-12);
-  EXPECT_LE(s.value, payoff.maxCoeff());
-  EXPECT_GE(s.value, payoff.minCoeff());
+}
+
+INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
+                         ::testing::Values("restricted_game_vehicles_52.txt",
+                                           "restricted_game_vehicles_33.txt"));
+
+TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
+  // Entries from a handful of values, rows and columns duplicated: every kind of tie.
+  std::srand(11);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int m = 2 + std::rand() % 40, n = 2 + std::rand() % 40;
+    Eigen::MatrixXd a = (Eigen::MatrixXd::Random(m, n) * 2).array().round() / 2;
+    for (int d = 0; d < m / 3; ++d) a.row(std::rand() % m) = a.row(std::rand() % m).eval();
+    for (int d = 0; d < n / 3; ++d) a.col(std::rand() % n) = a.col(std::rand() % n).eval();
+    const ZeroSumSolution s = solve_zero_sum(row_major(a), m, n);
+    const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), m), y(s.col.data(), n);
+    EXPECT_LT((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), 1e-10) << "trial " << trial;
+  }
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {

@@ -8,6 +8,98 @@
 #include "stlgame/error.h"
 
 namespace stlgame::trainers {
+namespace {
+
+// Tolerances for a constraint matrix with entries in [1, 2]. A pivot element below
+// kPivotTol is never used: dividing by a near-zero element is what lost accuracy on the
+// degenerate restricted games of FSP runs (many near-duplicate policies).
+constexpr double kPivotTol = 1e-9;
+constexpr double kCostTol = 1e-11;  // reduced costs above -kCostTol count as optimal
+constexpr int kRefreshEvery = 32;   // pivots between reinversions
+
+// The simplex tableau of  max 1^T v  s.t.  B v + s = 1,  v, s >= 0,  with the basis kept
+// beside it so the tableau can be recomputed from the original data (reinversion).
+class Tableau {
+ public:
+  explicit Tableau(const Eigen::MatrixXd& b)
+      : m_(b.rows()), n_(b.cols()), full_(m_, n_ + m_), basis_(static_cast<size_t>(m_)) {
+    full_ << b, Eigen::MatrixXd::Identity(m_, m_);
+    for (Eigen::Index i = 0; i < m_; ++i) basis_[static_cast<size_t>(i)] = n_ + i;
+    refresh();
+  }
+
+  // Recomputes every entry from the basis: T = B_basis^-1 [B | I | 1] and the objective
+  // row c_B^T T - c, c = [1 (n), 0 (m)], so round-off from earlier pivots does not build up.
+  void refresh() {
+    Eigen::MatrixXd basic(m_, m_);
+    Eigen::VectorXd cost_basic(m_);
+    for (Eigen::Index i = 0; i < m_; ++i) {
+      const Eigen::Index j = basis_[static_cast<size_t>(i)];
+      basic.col(i) = full_.col(j);
+      cost_basic(i) = j < n_ ? 1.0 : 0.0;
+    }
+    Eigen::MatrixXd rhs(m_, n_ + m_ + 1);
+    rhs << full_, Eigen::VectorXd::Ones(m_);
+    t_.resize(m_ + 1, n_ + m_ + 1);
+    t_.topRows(m_) = basic.partialPivLu().solve(rhs);
+    t_.row(m_) = cost_basic.transpose() * t_.topRows(m_);
+    t_.row(m_).head(n_).array() -= 1.0;
+  }
+
+  // Bland's rule: the lowest-index improving column; -1 when optimal.
+  Eigen::Index entering() const {
+    for (Eigen::Index j = 0; j < n_ + m_; ++j) {
+      if (t_(m_, j) < -kCostTol) return j;
+    }
+    return -1;
+  }
+
+  // Minimum ratio over pivot elements above kPivotTol; among the rows within round-off of
+  // the minimum, the one whose basic variable has the lowest index (Bland). -1: unbounded.
+  Eigen::Index leaving(Eigen::Index enter) const {
+    auto ratio = [&](Eigen::Index i) { return std::max(t_(i, n_ + m_), 0.0) / t_(i, enter); };
+    double best = std::numeric_limits<double>::infinity();
+    for (Eigen::Index i = 0; i < m_; ++i) {
+      if (t_(i, enter) > kPivotTol) best = std::min(best, ratio(i));
+    }
+    Eigen::Index leave = -1;
+    for (Eigen::Index i = 0; i < m_; ++i) {
+      if (t_(i, enter) <= kPivotTol || ratio(i) > best + 1e-12 * std::max(1.0, best)) continue;
+      if (leave < 0 || basis_[static_cast<size_t>(i)] < basis_[static_cast<size_t>(leave)]) {
+        leave = i;
+      }
+    }
+    return leave;
+  }
+
+  void pivot(Eigen::Index leave, Eigen::Index enter) {
+    t_.row(leave) /= t_(leave, enter);
+    for (Eigen::Index i = 0; i <= m_; ++i) {
+      if (i != leave && t_(i, enter) != 0.0) t_.row(i) -= t_(i, enter) * t_.row(leave);
+    }
+    basis_[static_cast<size_t>(leave)] = enter;
+  }
+
+  double objective() const { return t_(m_, n_ + m_); }
+  // v (the primal solution) and u (the duals: the slacks' entries of the objective row).
+  Eigen::VectorXd primal() const {
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(n_);
+    for (Eigen::Index i = 0; i < m_; ++i) {
+      const Eigen::Index j = basis_[static_cast<size_t>(i)];
+      if (j < n_) v(j) = std::max(t_(i, n_ + m_), 0.0);
+    }
+    return v;
+  }
+  Eigen::VectorXd dual() const { return t_.row(m_).segment(n_, m_).transpose().cwiseMax(0.0); }
+
+ private:
+  Eigen::Index m_, n_;
+  Eigen::MatrixXd full_;  // [B | I]
+  std::vector<Eigen::Index> basis_;
+  Eigen::MatrixXd t_;
+};
+
+}  // namespace
 
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols) {
   STLGAME_CHECK(rows > 0 && cols > 0 && a.size() == rows * cols, "payoff matrix shape");
@@ -22,62 +114,29 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   // col = v / z, and the dual prices (the slacks' reduced costs) give row = u / z.
   const Eigen::MatrixXd b = ((payoff.array() - lo) / range + 1.0).matrix();
   const Eigen::Index m = b.rows(), n = b.cols();
-  // Tableau: m constraint rows [B | I | 1] and the objective row [-1 | 0 | 0].
-  Eigen::MatrixXd t = Eigen::MatrixXd::Zero(m + 1, n + m + 1);
-  t.topLeftCorner(m, n) = b;
-  t.block(0, n, m, m).setIdentity();
-  t.col(n + m).head(m).setOnes();
-  t.row(m).head(n).setConstant(-1.0);
-  std::vector<Eigen::Index> basis(static_cast<size_t>(m));
-  for (Eigen::Index i = 0; i < m; ++i) basis[static_cast<size_t>(i)] = n + i;
-  constexpr double kEps = 1e-12;
+  Tableau t(b);
   const Eigen::Index max_pivots = 50 * (m + n) + 1000;
   for (Eigen::Index pivots = 0;; ++pivots) {
     STLGAME_CHECK(pivots < max_pivots, "simplex did not terminate");
-    // Bland's rule: the lowest-index improving column, and among the rows of minimum
-    // ratio the one whose basic variable has the lowest index.
-    Eigen::Index enter = -1;
-    for (Eigen::Index j = 0; j < n + m; ++j) {
-      if (t(m, j) < -kEps) {
-        enter = j;
-        break;
-      }
+    if (pivots % kRefreshEvery == kRefreshEvery - 1) t.refresh();
+    Eigen::Index enter = t.entering();
+    if (enter < 0) {
+      t.refresh();  // optimal on the running tableau: confirm on a recomputed one
+      enter = t.entering();
+      if (enter < 0) break;
     }
-    if (enter < 0) break;
-    Eigen::Index leave = -1;
-    double best_ratio = std::numeric_limits<double>::infinity();
-    for (Eigen::Index i = 0; i < m; ++i) {
-      if (t(i, enter) <= kEps) continue;
-      const double ratio = t(i, n + m) / t(i, enter);
-      if (leave < 0 || ratio < best_ratio - kEps ||
-          (ratio <= best_ratio + kEps &&
-           basis[static_cast<size_t>(i)] < basis[static_cast<size_t>(leave)])) {
-        leave = i;
-        best_ratio = std::min(best_ratio, ratio);
-      }
-    }
+    const Eigen::Index leave = t.leaving(enter);
     STLGAME_CHECK(leave >= 0, "the LP is bounded (B > 0), so a pivot row exists");
-    t.row(leave) /= t(leave, enter);
-    for (Eigen::Index i = 0; i <= m; ++i) {
-      if (i != leave && t(i, enter) != 0.0) t.row(i) -= t(i, enter) * t.row(leave);
-    }
-    basis[static_cast<size_t>(leave)] = enter;
+    t.pivot(leave, enter);
   }
-  const double z = t(m, n + m);
-  STLGAME_CHECK(z > 0, "the LP optimum is positive");
-  Eigen::VectorXd col = Eigen::VectorXd::Zero(n), row(m);
-  for (Eigen::Index i = 0; i < m; ++i) {
-    if (basis[static_cast<size_t>(i)] < n) col(basis[static_cast<size_t>(i)]) = t(i, n + m);
-  }
-  for (Eigen::Index i = 0; i < m; ++i) row(i) = std::max(t(m, n + i), 0.0);
-  col = col.cwiseMax(0.0) / col.sum();
+  STLGAME_CHECK(t.objective() > 0, "the LP optimum is positive");
+  Eigen::VectorXd col = t.primal(), row = t.dual();
+  col /= col.sum();
   row /= row.sum();
-  // The certificate: no pure deviation gains more than round-off. Hundreds of pivots on a
-  // degenerate 52 x 52 game of float32 robustness values (a restricted FSP game) left
-  // 2.3e-9; 1e-7 of the range is still far below float32 resolution of the payoffs.
+  // The certificate: no pure deviation gains more than round-off.
   const double best_row = (payoff * col).maxCoeff();
   const double best_col = (row.transpose() * payoff).minCoeff();
-  STLGAME_CHECK(best_row - best_col <= 1e-7 * range, "the LP solution is an equilibrium");
+  STLGAME_CHECK(best_row - best_col <= 1e-9 * range, "the LP solution is an equilibrium");
   ZeroSumSolution s;
   s.row.assign(row.data(), row.data() + m);
   s.col.assign(col.data(), col.data() + n);
