@@ -57,6 +57,14 @@ class MatrixGame final : public FspProblem {
   std::vector<int> ego_, opp_;
 };
 
+// `iterations` of the FSP loop on `game` from its initial pure strategies.
+FspState play(MatrixGame& game, int iterations, AveragingRule rule = AveragingRule::kUniform) {
+  FspOptions options;
+  options.iterations = iterations;
+  options.averaging = rule;
+  return run_fictitious_play(game, options, FspState{});
+}
+
 Eigen::MatrixXd rock_paper_scissors() {
   Eigen::MatrixXd rps(3, 3);
   rps << 0, -1, 1, 1, 0, -1, -1, 1, 0;
@@ -65,9 +73,7 @@ Eigen::MatrixXd rock_paper_scissors() {
 
 TEST(FictitiousPlay, RockPaperScissorsConvergesToUniform) {
   MatrixGame game(rock_paper_scissors());
-  FspOptions options;
-  options.iterations = 2000;
-  const FspState state = run_fictitious_play(game, options, FspState{});
+  const FspState state = play(game, 2000);
   ASSERT_EQ(state.history.size(), 2000u);
   // Iteration 0 from pure "rock" vs "rock": BR paper vs paper, exploitability 2.
   EXPECT_DOUBLE_EQ(state.history[0].exploitability, 2.0);
@@ -96,9 +102,7 @@ Eigen::MatrixXd biased_matching_pennies() {
 
 TEST(FictitiousPlay, BiasedMatchingPenniesApproachesItsMixedEquilibrium) {
   MatrixGame game(biased_matching_pennies());
-  FspOptions options;
-  options.iterations = 3000;
-  const FspState state = run_fictitious_play(game, options, FspState{});
+  const FspState state = play(game, 3000);
   const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 2);
   const Eigen::VectorXd y = MatrixGame::mixed(state.opp_weights, game.opp(), 2);
   EXPECT_NEAR(x(0), 0.4, 0.03);
@@ -213,10 +217,7 @@ TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {
   // Double oracle with exact BRs: R vs R gives P, P vs P gives S (E = 2 both times);
   // with all three actions in the populations the restricted Nash is the true one.
   MatrixGame game(rock_paper_scissors());
-  FspOptions options;
-  options.iterations = 4;
-  options.averaging = AveragingRule::kRestrictedNash;
-  const FspState state = run_fictitious_play(game, options, FspState{});
+  const FspState state = play(game, 4, AveragingRule::kRestrictedNash);
   EXPECT_DOUBLE_EQ(state.history[0].exploitability, 2.0);
   EXPECT_DOUBLE_EQ(state.history[1].exploitability, 2.0);
   EXPECT_NEAR(state.history[2].exploitability, 0.0, 1e-12);
@@ -229,10 +230,7 @@ TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {
 
 TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {
   MatrixGame game(biased_matching_pennies());
-  FspOptions options;
-  options.iterations = 5;
-  options.averaging = AveragingRule::kRestrictedNash;
-  const FspState state = run_fictitious_play(game, options, FspState{});
+  const FspState state = play(game, 5, AveragingRule::kRestrictedNash);
   const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 2);
   const Eigen::VectorXd y = MatrixGame::mixed(state.opp_weights, game.opp(), 2);
   EXPECT_NEAR(x(0), 0.4, 1e-12);
