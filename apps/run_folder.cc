@@ -236,13 +236,7 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
       weights.assign(parts.size(), 1.0 / static_cast<double>(parts.size()));
       break;
   }
-  // Components of zero weight are dropped: they cannot be played.
-  std::vector<policies::LstmStack> kept;
-  std::vector<double> kept_weights;
-  for (size_t i = 0; i < parts.size(); ++i) {
-    if (weights[i] > 0) kept.push_back(parts[i]), kept_weights.push_back(weights[i]);
-  }
-  return {policies::LstmStack::concat(kept), kept_weights};
+  return trainers::played_mixture(parts, weights);
 }
 
 std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {

@@ -55,6 +55,18 @@ std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t i
                          policies::LstmStack::concat(opp), all, options, simulated_steps);
 }
 
+policies::MixturePolicy played_mixture(const std::vector<policies::LstmStack>& parts,
+                                       const std::vector<double>& weights) {
+  STLGAME_CHECK(parts.size() == weights.size(), "one weight per component");
+  std::vector<policies::LstmStack> kept;
+  std::vector<double> kept_weights;
+  for (size_t i = 0; i < parts.size(); ++i) {
+    if (weights[i] > 0) kept.push_back(parts[i]), kept_weights.push_back(weights[i]);
+  }
+  STLGAME_CHECK(!kept.empty(), "a mixture with weight");
+  return {policies::LstmStack::concat(kept), kept_weights};
+}
+
 std::string StlFspProblem::policy_path(const std::string& dir, Role role, size_t index) {
   char name[32];
   std::snprintf(name, sizeof name, "%s_%03zu.pt", role == Role::kEgo ? "ego" : "opp", index);
@@ -137,15 +149,8 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
                                                const std::vector<double>& weights) const {
   const auto& pop = population(role);
   STLGAME_CHECK(weights.size() <= pop.size(), "more weights than policies");
-  // Components of zero weight are left out: they cannot be played, and a BR would
-  // simulate their rows for nothing (the 'nash' rule's averages have small supports).
-  std::vector<policies::LstmStack> parts;
-  std::vector<double> kept;
-  for (size_t i = 0; i < weights.size(); ++i) {
-    if (weights[i] > 0) parts.push_back(pop[i]), kept.push_back(weights[i]);
-  }
-  STLGAME_CHECK(!parts.empty(), "a mixture with weight");
-  return {policies::LstmStack::concat(parts), kept};
+  return played_mixture({pop.begin(), pop.begin() + static_cast<ptrdiff_t>(weights.size())},
+                        weights);
 }
 
 void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,

@@ -31,6 +31,12 @@ std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t i
                                        at::TensorOptions options,
                                        int64_t* simulated_steps = nullptr);
 
+// The mixture of `parts` with `weights` (one each), components of zero weight left out:
+// they cannot be played, and a BR against the mixture would simulate their rows for
+// nothing (the 'nash' rule's averages have small supports).
+policies::MixturePolicy played_mixture(const std::vector<policies::LstmStack>& parts,
+                                       const std::vector<double>& weights);
+
 struct StlFspOptions {
   int64_t init = 0;  // initial-condition pair
   uint64_t seed = 0;
