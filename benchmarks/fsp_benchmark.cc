@@ -1,7 +1,8 @@
-// Speed of the gradient method: one BR epoch against B opponent rows (B = 1, 15, 50), and
-// one whole FSP iteration (both BRs, 200 epochs each, against full mixtures of 51
-// components for vehicles and 101 for drones, i.e. the last iteration of a 50- or
-// 100-iteration run). Run: build/benchmarks/fsp_benchmark
+// Speed of the best responses: one gradient BR epoch against B opponent rows (B = 1, 15,
+// 50), and one whole FSP iteration (both BRs against full mixtures of 51 components for
+// vehicles and 101 for drones, i.e. the last iteration of a 50- or 100-iteration run):
+// gradient BRs with 200 epochs each, and PPO BRs with the same simulation budget (what
+// `stlgame fsp --br ppo` gives them by default). Run: build/benchmarks/fsp_benchmark
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
@@ -10,6 +11,7 @@
 #include "stlgame/threads.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
+#include "trainers/ppo.h"
 #include "trainers/stl_fsp.h"
 
 namespace {
@@ -64,33 +66,54 @@ BENCHMARK_CAPTURE(BM_BrEpoch, drones, std::string("drones"))
     ->Unit(benchmark::kMillisecond);
 
 void BM_FspIteration(benchmark::State& state, const std::string& game, int components,
-                     int restarts) {
+                     int restarts, const std::string& method) {
   const auto& s = scenario(game);
   trainers::GradientBrOptions options;  // defaults: 200 epochs, LSE 10
   options.restarts = restarts;
-  const trainers::GradientBestResponse oracle(options);
+  trainers::PpoOptions ppo;
+  trainers::match_gradient_budget(ppo, options);
+  std::unique_ptr<trainers::BestResponseOracle> oracle;
+  if (method == "ppo") {
+    oracle = std::make_unique<trainers::PpoBestResponse>(ppo);
+  } else {
+    oracle = std::make_unique<trainers::GradientBestResponse>(options);
+  }
   const auto ego = random_mixture(s, components), opp = random_mixture(s, components);
   for (auto _ : state) {
     // One iteration = both BRs against full mixtures, trained concurrently.
     trainers::BrRequest e{&s, 1, trainers::Role::kEgo, &opp, 1, std::nullopt, {}};
     trainers::BrRequest o{&s, 1, trainers::Role::kOpp, &ego, 2, std::nullopt, {}};
-    const auto [a, b] = trainers::train_best_responses(oracle, e, o, /*parallel=*/true);
+    const auto [a, b] = trainers::train_best_responses(*oracle, e, o, /*parallel=*/true);
     benchmark::DoNotOptimize(a.value + b.value);
   }
 }
-BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts1, std::string("vehicles"), 51, 1)
+BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts1, std::string("vehicles"), 51, 1,
+                  std::string("grad"))
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts4, std::string("vehicles"), 51, 4)
+BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts4, std::string("vehicles"), 51, 4,
+                  std::string("grad"))
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts1, std::string("drones"), 101, 1)
+BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts1, std::string("drones"), 101, 1,
+                  std::string("grad"))
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts4, std::string("drones"), 101, 4)
+BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts4, std::string("drones"), 101, 4,
+                  std::string("grad"))
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_ppo, std::string("vehicles"), 51, 4,
+                  std::string("ppo"))
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_FspIteration, drones_101_ppo, std::string("drones"), 101, 4,
+                  std::string("ppo"))
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();

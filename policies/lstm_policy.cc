@@ -23,9 +23,15 @@ namespace {
 // forward uses the same layout_linear as the tensor-op path; the backward is written out
 // with plain ATen calls and the cell loops of policies/lstm_cell_kernels.cc.
 
-// y = x W + b for the row layouts of LstmEpisode (weights as prepared by its constructor).
-at::Tensor layout_linear(RowLayout layout, int64_t count, const at::Tensor& x, const at::Tensor& w,
-                         const at::Tensor& b) {
+// The rows of one group: [offsets[c], offsets[c + 1]) for component c (kGroups).
+int64_t group_size(const std::vector<int64_t>& offsets, int64_t c) {
+  return offsets[c + 1] - offsets[c];
+}
+
+// y = x W + b for the row layouts of LstmEpisode (weights as prepared by its constructor;
+// `offsets`, K + 1 row offsets, only for kGroups).
+at::Tensor layout_linear(RowLayout layout, int64_t count, const std::vector<int64_t>& offsets,
+                         const at::Tensor& x, const at::Tensor& w, const at::Tensor& b) {
   const int64_t batch = x.size(0);
   switch (layout) {
     case RowLayout::kShared:
@@ -37,10 +43,15 @@ at::Tensor layout_linear(RowLayout layout, int64_t count, const at::Tensor& x, c
       const at::Tensor xt = x.view({batch / count, count, x.size(1)}).transpose(0, 1);
       return at::baddbmm(b, xt, w).transpose(0, 1).reshape({batch, -1});
     }
-    case RowLayout::kPerRow:
-      // A broadcast multiply and a sum are vectorised kernels over the whole batch, where
-      // bmm would run one tiny GEMM per row, forward and backward.
-      return (w * x.unsqueeze(1)).sum(2) + b;
+    case RowLayout::kGroups: {
+      // One GEMM per component over its contiguous rows; empty groups cost nothing.
+      std::vector<at::Tensor> parts;
+      for (int64_t c = 0; c < count; ++c) {
+        const int64_t n = group_size(offsets, c);
+        if (n > 0) parts.push_back(at::addmm(b[c], x.narrow(0, offsets[c], n), w[c]));
+      }
+      return at::cat(parts, 0);
+    }
   }
   return x;
 }
@@ -50,7 +61,8 @@ struct LinearGrads {
 };
 
 // The backward of layout_linear for dy [B, out]; each gradient only when asked for.
-LinearGrads layout_linear_backward(RowLayout layout, int64_t count, const at::Tensor& dy,
+LinearGrads layout_linear_backward(RowLayout layout, int64_t count,
+                                   const std::vector<int64_t>& offsets, const at::Tensor& dy,
                                    const at::Tensor& x, const at::Tensor& w, bool need_dx,
                                    bool need_dw, bool need_db) {
   LinearGrads g;
@@ -77,17 +89,33 @@ LinearGrads layout_linear_backward(RowLayout layout, int64_t count, const at::Te
       if (need_db) g.db = dyt.sum(1, /*keepdim=*/true);
       break;
     }
-    case RowLayout::kPerRow:  // w [B, out, in], b [B, out]
-      if (need_dx) g.dx = (w * dy.unsqueeze(2)).sum(1);
-      if (need_dw) g.dw = dy.unsqueeze(2) * x.unsqueeze(1);
-      if (need_db) g.db = dy;
+    case RowLayout::kGroups: {  // w [K, in, out], b [K, 1, out]; rows grouped by component
+      if (need_dx) g.dx = at::empty({batch, in}, dy.options());
+      if (need_dw) g.dw = at::zeros({count, in, out}, dy.options());
+      if (need_db) g.db = at::zeros({count, 1, out}, dy.options());
+      for (int64_t c = 0; c < count; ++c) {
+        const int64_t n = group_size(offsets, c);
+        if (n == 0) continue;
+        const at::Tensor dy_c = dy.narrow(0, offsets[c], n);
+        if (need_dx) {
+          at::Tensor dx_c = g.dx.narrow(0, offsets[c], n);
+          at::mm_out(dx_c, dy_c, w[c].t());
+        }
+        if (need_dw) {
+          at::Tensor dw_c = g.dw[c];
+          at::mm_out(dw_c, x.narrow(0, offsets[c], n).t(), dy_c);
+        }
+        if (need_db) g.db[c].copy_(dy_c.sum(0, /*keepdim=*/true));
+      }
       break;
+    }
   }
   return g;
 }
 
 // Inputs (tensor order = autograd edge order): obs, h, c, w, b, hw, hb, inv_scale, mid,
-// half; then whether to squash, the layout and the component count. Outputs: the head
+// half; then whether to squash, the layout, the component count and (kGroups) the group
+// offsets. Outputs: the head
 // output u (or, with squash, the action mid + half tanh(u)), h', c'.
 class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
  public:
@@ -97,10 +125,11 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
                                                 const at::Tensor& b, const at::Tensor& hw,
                                                 const at::Tensor& hb, const at::Tensor& inv_scale,
                                                 const at::Tensor& mid, const at::Tensor& half,
-                                                bool squash, int64_t layout, int64_t count) {
+                                                bool squash, int64_t layout, int64_t count,
+                                                const std::vector<int64_t>& offsets) {
     const auto l = static_cast<RowLayout>(layout);
     const at::Tensor z = at::cat({obs * inv_scale, h}, 1);  // [B, in]
-    const at::Tensor gates = layout_linear(l, count, z, w, b).contiguous();
+    const at::Tensor gates = layout_linear(l, count, offsets, z, w, b).contiguous();
     const at::Tensor c = c_in.contiguous();
     const int64_t n = c.size(0), hidden = c.size(1);
     at::Tensor act = at::empty_like(gates), c_next = at::empty_like(c), tanh_c = at::empty_like(c),
@@ -110,12 +139,13 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
                                  act.data_ptr<scalar_t>(), c_next.data_ptr<scalar_t>(),
                                  tanh_c.data_ptr<scalar_t>(), h_next.data_ptr<scalar_t>());
     });
-    const at::Tensor u = layout_linear(l, count, h_next, hw, hb);
+    const at::Tensor u = layout_linear(l, count, offsets, h_next, hw, hb);
     // With squash, the output is the action mid + half tanh(u) and t = tanh(u) is saved.
     const at::Tensor t = squash ? at::tanh(u) : at::Tensor();
     ctx->save_for_backward({z, act, c, tanh_c, h_next, w, hw, inv_scale, t, half});
     ctx->saved_data["layout"] = layout;
     ctx->saved_data["count"] = count;
+    ctx->saved_data["offsets"] = offsets;
     return {squash ? mid + half * t : u, h_next, c_next};
   }
 
@@ -128,6 +158,7 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
                      &t = saved[8], &half = saved[9];
     const auto l = static_cast<RowLayout>(ctx->saved_data["layout"].toInt());
     const int64_t count = ctx->saved_data["count"].toInt();
+    const std::vector<int64_t> offsets = ctx->saved_data["offsets"].toIntVector();
     const int64_t n = c.size(0), hidden = c.size(1), obs_dim = z.size(1) - hidden;
 
     // Head: u = h' hw + hb. An output no gradient reached comes as an undefined tensor.
@@ -135,7 +166,8 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
     at::Tensor dh = grads[1].defined() ? grads[1] : at::zeros_like(h_next);
     if (grads[0].defined()) {
       const at::Tensor du = t.defined() ? grads[0] * half * (1 - t * t) : grads[0];
-      head = layout_linear_backward(l, count, du, h_next, hw, true, ctx->needs_input_grad(5),
+      head = layout_linear_backward(l, count, offsets, du, h_next, hw, true,
+                                    ctx->needs_input_grad(5),
                                     ctx->needs_input_grad(6));
       dh = dh + head.dx;
     }
@@ -150,8 +182,9 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
     });
     // Gates: gates = [obs * inv_scale, h] w + b.
     const bool need_dz = ctx->needs_input_grad(0) || ctx->needs_input_grad(1);
-    const LinearGrads gate = layout_linear_backward(
-        l, count, dgates, z, w, need_dz, ctx->needs_input_grad(3), ctx->needs_input_grad(4));
+    const LinearGrads gate =
+        layout_linear_backward(l, count, offsets, dgates, z, w, need_dz, ctx->needs_input_grad(3),
+                               ctx->needs_input_grad(4));
     at::Tensor d_obs, d_h;
     if (need_dz) {
       d_obs = gate.dx.narrow(1, 0, obs_dim) * inv_scale;
@@ -159,7 +192,7 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
     }
     return {d_obs,        d_h,          dc,           gate.dw,      gate.db,
             head.dw,      head.db,      at::Tensor(), at::Tensor(), at::Tensor(),
-            at::Tensor(), at::Tensor(), at::Tensor()};
+            at::Tensor(), at::Tensor(), at::Tensor(), at::Tensor()};
   }
 };
 
@@ -276,20 +309,30 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
     b_ = stack.b.select(0, 0);
     hw_ = stack.head_w.select(0, 0).t();  // [H, m]
     hb_ = stack.head_b.select(0, 0);
-  } else if (!rows.defined()) {
-    STLGAME_CHECK(batch % count_ == 0, "blocks need B to be a multiple of the components");
-    layout_ = tiled ? RowLayout::kTiles : RowLayout::kBlocks;
+  } else {
+    if (!rows.defined()) {
+      STLGAME_CHECK(batch % count_ == 0, "blocks need B to be a multiple of the components");
+      layout_ = tiled ? RowLayout::kTiles : RowLayout::kBlocks;
+    } else {
+      STLGAME_CHECK(rows.dim() == 1 && rows.size(0) == batch, "one component per row");
+      layout_ = RowLayout::kGroups;
+      // The episode's state is kept with the rows sorted by component (stable), so each
+      // component's rows are one contiguous group: order_[j] is the row at sorted position
+      // j, inverse_ maps back.
+      const at::Tensor rows_cpu = rows.to(at::kCPU, at::kLong).contiguous();
+      const at::Tensor order = std::get<1>(at::sort(rows_cpu, /*stable=*/true, 0, false));
+      const at::Tensor counts = at::bincount(rows_cpu, {}, count_);
+      STLGAME_CHECK(counts.size(0) == count_, "a row plays a component the stack does not have");
+      offsets_.assign(count_ + 1, 0);
+      const auto* n = counts.data_ptr<int64_t>();
+      for (int64_t c = 0; c < count_; ++c) offsets_[c + 1] = offsets_[c] + n[c];
+      order_ = order.to(rows.device());
+      inverse_ = at::argsort(order).to(rows.device());
+    }
     w_ = stack.w.transpose(1, 2);        // [K, in, 4H]
     b_ = stack.b.unsqueeze(1);           // [K, 1, 4H]
     hw_ = stack.head_w.transpose(1, 2);  // [K, H, m]
     hb_ = stack.head_b.unsqueeze(1);     // [K, 1, m]
-  } else {
-    STLGAME_CHECK(rows.size(0) == batch, "one component per row");
-    layout_ = RowLayout::kPerRow;
-    w_ = stack.w.index_select(0, rows);        // [B, 4H, in]
-    b_ = stack.b.index_select(0, rows);        // [B, 4H]
-    hw_ = stack.head_w.index_select(0, rows);  // [B, m, H]
-    hb_ = stack.head_b.index_select(0, rows);  // [B, m]
   }
   const int64_t hidden = stack.head_w.size(2);
   h_ = at::zeros({batch, hidden}, stack.w.options().requires_grad(false));
@@ -306,19 +349,28 @@ at::Tensor LstmEpisode::act(const at::Tensor& obs) {
   return squash(pre_squash(obs));
 }
 
+at::Tensor LstmEpisode::hidden() const {
+  return layout_ == RowLayout::kGroups ? h_.index_select(0, inverse_) : h_;
+}
+
 at::Tensor LstmEpisode::fused_step(const at::Tensor& obs, bool squash) {
-  const auto out = LstmStepFunction::apply(obs, h_, c_, w_, b_, hw_, hb_, inv_scale_, mid_, half_,
-                                           squash, static_cast<int64_t>(layout_), count_);
+  const bool grouped = layout_ == RowLayout::kGroups;
+  const auto out = LstmStepFunction::apply(grouped ? obs.index_select(0, order_) : obs, h_, c_,
+                                           w_, b_, hw_, hb_, inv_scale_, mid_, half_, squash,
+                                           static_cast<int64_t>(layout_), count_, offsets_);
   h_ = out[1];
   c_ = out[2];
-  return out[0];
+  return grouped ? out[0].index_select(0, inverse_) : out[0];
 }
 
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
   if (fused_step_available(obs, w_)) return fused_step(obs, /*squash=*/false);
-  const at::Tensor z = at::cat({obs * inv_scale_, h_}, 1);                      // [B, in]
-  std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, z, w_, b_), c_);  // gates [B, 4H]
-  return layout_linear(layout_, count_, h_, hw_, hb_);                          // [B, m]
+  const bool grouped = layout_ == RowLayout::kGroups;
+  const at::Tensor x = grouped ? obs.index_select(0, order_) : obs;
+  const at::Tensor z = at::cat({x * inv_scale_, h_}, 1);  // [B, in]
+  std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, offsets_, z, w_, b_), c_);
+  const at::Tensor u = layout_linear(layout_, count_, offsets_, h_, hw_, hb_);  // [B, m]
+  return grouped ? u.index_select(0, inverse_) : u;
 }
 
 // ---------------------------------------------------------------------------------

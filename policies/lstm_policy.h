@@ -62,15 +62,17 @@ struct LstmStack {
 std::pair<at::Tensor, at::Tensor> lstm_cell(const at::Tensor& gates, const at::Tensor& c);
 
 // How the rows of an episode batch map to the components of a stack (LstmEpisode).
-enum class RowLayout { kShared, kBlocks, kTiles, kPerRow };
+// kGroups: any rows -> components map; the rows are kept sorted by component, so each
+// component plays its rows as one GEMM (no per-row copies of the weights).
+enum class RowLayout { kShared, kBlocks, kTiles, kGroups };
 
 // The per-episode state of a batch of rows, each row playing one component of a stack.
 class LstmEpisode final : public Actor {
  public:
-  // rows [B] (long): the component each row plays. Undefined means a regular layout:
-  // contiguous blocks (rows [c * B/K, (c + 1) * B/K) play component c; with K = 1 every
-  // row plays the one policy) or, with `tiled`, row i plays component i % K. Both run as
-  // K dense GEMMs instead of per-row weights.
+  // rows [B] (long): the component each row plays (any order; kGroups). Undefined means a
+  // regular layout: contiguous blocks (rows [c * B/K, (c + 1) * B/K) play component c;
+  // with K = 1 every row plays the one policy) or, with `tiled`, row i plays component
+  // i % K. Every layout runs as at most K dense GEMMs per step.
   LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool tiled, int64_t batch,
               const at::Tensor& action_low, const at::Tensor& action_high,
               const at::Tensor& obs_scale);
@@ -81,17 +83,21 @@ class LstmEpisode final : public Actor {
   at::Tensor pre_squash(const at::Tensor& obs);
   // mid + half_range * tanh(u): the action for a pre-squash value u.
   at::Tensor squash(const at::Tensor& u) const;
-  const at::Tensor& hidden() const { return h_; }  // [B, H], after the last step
+  at::Tensor hidden() const;  // [B, H], after the last step, in the caller's row order
   const at::Tensor& half_range() const { return half_; }
 
  private:
   at::Tensor fused_step(const at::Tensor& obs, bool squash);  // the CPU path of both
   RowLayout layout_ = RowLayout::kShared;
   int64_t count_ = 1;  // components of the stack
-  // kShared: [in, 4H], [4H], [H, m], [m]; kBlocks and kTiles: [K, in, 4H], [K, 1, 4H],
-  // [K, H, m], [K, 1, m]; kPerRow: [B, 4H, in], [B, 4H], [B, m, H], [B, m] gathered per row.
+  // kShared: [in, 4H], [4H], [H, m], [m]; the others: [K, in, 4H], [K, 1, 4H], [K, H, m],
+  // [K, 1, m].
   at::Tensor w_, b_, hw_, hb_;
-  at::Tensor h_, c_;  // [B, H]
+  // kGroups: component c plays sorted rows [offsets_[c], offsets_[c + 1]); order_ [B]
+  // (sorted position -> row) and inverse_ (row -> sorted position).
+  std::vector<int64_t> offsets_;
+  at::Tensor order_, inverse_;
+  at::Tensor h_, c_;  // [B, H]; kGroups: in sorted order
   at::Tensor mid_, half_, inv_scale_;
 };
 

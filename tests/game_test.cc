@@ -218,9 +218,9 @@ TEST(Rollout, GradientsThroughBothPoliciesMatchFiniteDifferences) {
   }
 }
 
-// The ways a stack plays its rows (one shared policy, contiguous blocks, tiles, per-row
-// gathered weights) give the same rollout.
-TEST(Rollout, BlockAndPerRowPoliciesAgree) {
+// The ways a stack plays its rows (one shared policy, contiguous blocks, tiles, rows in any
+// order grouped by component) give the same rollout.
+TEST(Rollout, EveryRowLayoutGivesTheSameRollout) {
   const envs::Scenario s = short_scenario("vehicles", 8);
   const auto opts = torch::TensorOptions().dtype(torch::kDouble);
   at::Generator gen = at::detail::createCPUGenerator(9);
@@ -356,7 +356,8 @@ TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
   const std::vector<Layout> layouts = {{"shared", 1, false, {}},
                                        {"blocks", 3, false, {}},
                                        {"tiles", 3, true, {}},
-                                       {"per-row", 3, false, {2, 0, 1, 1, 0, 2}}};
+                                       {"groups", 3, false, {2, 0, 1, 1, 0, 2}},
+                                       {"groups, one empty", 3, false, {2, 0, 2, 2, 0, 2}}};
   for (const torch::Dtype dtype : {torch::kDouble, torch::kFloat}) {
     const auto opts = torch::TensorOptions().dtype(dtype);
     for (const auto& layout : layouts) {

@@ -71,8 +71,8 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     if (sampled) {
       opp_index = at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen);
     }
-    // Restart r plays the contiguous rows [r * per_restart, (r + 1) * per_restart): block
-    // GEMMs, not per-row gathered weights whose backward would build [B, 4H, in] per step.
+    // Restart r plays the contiguous rows [r * per_restart, (r + 1) * per_restart): one
+    // batched GEMM over the blocks.
     const PlayerBatch trainee_batch{&trainee, at::Tensor()};
     // Exact expectation: row r * K + j plays component j, a tiled layout (dense GEMMs).
     const PlayerBatch opp_batch =
