@@ -87,42 +87,38 @@ void BM_FspIteration(benchmark::State& state, const std::string& game, int compo
     benchmark::DoNotOptimize(a.value + b.value);
   }
 }
-BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts1, std::string("vehicles"), 51, 1,
-                  std::string("grad"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_restarts4, std::string("vehicles"), 51, 4,
-                  std::string("grad"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts1, std::string("drones"), 101, 1,
-                  std::string("grad"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, drones_101_restarts4, std::string("drones"), 101, 4,
-                  std::string("grad"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, vehicles_51_ppo, std::string("vehicles"), 51, 4,
-                  std::string("ppo"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_FspIteration, drones_101_ppo, std::string("drones"), 101, 4,
-                  std::string("ppo"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
+
+// The FSP iteration cases: name, game, components, restarts, BR method.
+struct IterationCase {
+  const char* name;
+  const char* game;
+  int components, restarts;
+  const char* method;
+};
+constexpr IterationCase kIterationCases[] = {
+    {"vehicles_51_restarts1", "vehicles", 51, 1, "grad"},
+    {"vehicles_51_restarts4", "vehicles", 51, 4, "grad"},
+    {"drones_101_restarts1", "drones", 101, 1, "grad"},
+    {"drones_101_restarts4", "drones", 101, 4, "grad"},
+    {"vehicles_51_ppo", "vehicles", 51, 4, "ppo"},
+    {"drones_101_ppo", "drones", 101, 4, "ppo"},
+};
 
 }  // namespace
 
 int main(int argc, char** argv) {
   // The same thread setting as `stlgame` by default: all cores, or STLGAME_THREADS.
   stlgame::set_compute_threads(stlgame::default_compute_threads());
+  for (const IterationCase& c : kIterationCases) {
+    benchmark::RegisterBenchmark((std::string("BM_FspIteration/") + c.name).c_str(),
+                                 [c](benchmark::State& state) {
+                                   BM_FspIteration(state, c.game, c.components, c.restarts,
+                                                   c.method);
+                                 })
+        ->Iterations(1)
+        ->Unit(benchmark::kSecond)
+        ->UseRealTime();
+  }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
