@@ -326,8 +326,8 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
       offsets_.assign(count_ + 1, 0);
       const auto* n = counts.data_ptr<int64_t>();
       for (int64_t c = 0; c < count_; ++c) offsets_[c + 1] = offsets_[c] + n[c];
-      order_ = order.to(rows.device());
-      inverse_ = at::argsort(order).to(rows.device());
+      order_ = order.to(stack.w.device());
+      inverse_ = at::argsort(order).to(stack.w.device());
     }
     w_ = stack.w.transpose(1, 2);        // [K, in, 4H]
     b_ = stack.b.unsqueeze(1);           // [K, 1, 4H]
