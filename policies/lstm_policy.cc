@@ -115,8 +115,8 @@ LinearGrads layout_linear_backward(RowLayout layout, int64_t count,
 
 // Inputs (tensor order = autograd edge order): obs, h, c, w, b, hw, hb, inv_scale, mid,
 // half; then whether to squash, the layout, the component count and (kGroups) the group
-// offsets. Outputs: the head
-// output u (or, with squash, the action mid + half tanh(u)), h', c'.
+// offsets. Outputs: the head output u (or, with squash, the action mid + half tanh(u)),
+// h', c'.
 class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
  public:
   static torch::autograd::variable_list forward(torch::autograd::AutogradContext* ctx,
@@ -349,28 +349,30 @@ at::Tensor LstmEpisode::act(const at::Tensor& obs) {
   return squash(pre_squash(obs));
 }
 
-at::Tensor LstmEpisode::hidden() const {
-  return layout_ == RowLayout::kGroups ? h_.index_select(0, inverse_) : h_;
+at::Tensor LstmEpisode::to_state_order(const at::Tensor& x) const {
+  return layout_ == RowLayout::kGroups ? x.index_select(0, order_) : x;
 }
 
+at::Tensor LstmEpisode::to_row_order(const at::Tensor& x) const {
+  return layout_ == RowLayout::kGroups ? x.index_select(0, inverse_) : x;
+}
+
+at::Tensor LstmEpisode::hidden() const { return to_row_order(h_); }
+
 at::Tensor LstmEpisode::fused_step(const at::Tensor& obs, bool squash) {
-  const bool grouped = layout_ == RowLayout::kGroups;
-  const auto out = LstmStepFunction::apply(grouped ? obs.index_select(0, order_) : obs, h_, c_,
-                                           w_, b_, hw_, hb_, inv_scale_, mid_, half_, squash,
-                                           static_cast<int64_t>(layout_), count_, offsets_);
+  const auto out =
+      LstmStepFunction::apply(to_state_order(obs), h_, c_, w_, b_, hw_, hb_, inv_scale_, mid_,
+                              half_, squash, static_cast<int64_t>(layout_), count_, offsets_);
   h_ = out[1];
   c_ = out[2];
-  return grouped ? out[0].index_select(0, inverse_) : out[0];
+  return to_row_order(out[0]);
 }
 
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
   if (fused_step_available(obs, w_)) return fused_step(obs, /*squash=*/false);
-  const bool grouped = layout_ == RowLayout::kGroups;
-  const at::Tensor x = grouped ? obs.index_select(0, order_) : obs;
-  const at::Tensor z = at::cat({x * inv_scale_, h_}, 1);  // [B, in]
+  const at::Tensor z = at::cat({to_state_order(obs) * inv_scale_, h_}, 1);  // [B, in]
   std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, offsets_, z, w_, b_), c_);
-  const at::Tensor u = layout_linear(layout_, count_, offsets_, h_, hw_, hb_);  // [B, m]
-  return grouped ? u.index_select(0, inverse_) : u;
+  return to_row_order(layout_linear(layout_, count_, offsets_, h_, hw_, hb_));  // [B, m]
 }
 
 // ---------------------------------------------------------------------------------

@@ -88,6 +88,10 @@ class LstmEpisode final : public Actor {
 
  private:
   at::Tensor fused_step(const at::Tensor& obs, bool squash);  // the CPU path of both
+  // [B, ...] from the caller's row order to the order of h_ and c_, and back (kGroups
+  // sorts the rows by component; the other layouts keep them as they are).
+  at::Tensor to_state_order(const at::Tensor& x) const;
+  at::Tensor to_row_order(const at::Tensor& x) const;
   RowLayout layout_ = RowLayout::kShared;
   int64_t count_ = 1;  // components of the stack
   // kShared: [in, 4H], [4H], [H, m], [m]; the others: [K, in, 4H], [K, 1, 4H], [K, H, m],
