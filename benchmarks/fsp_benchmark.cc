@@ -70,10 +70,10 @@ void BM_FspIteration(benchmark::State& state, const std::string& game, int compo
   const auto& s = scenario(game);
   trainers::GradientBrOptions options;  // defaults: 200 epochs, LSE 10
   options.restarts = restarts;
-  trainers::PpoOptions ppo;
-  trainers::match_gradient_budget(ppo, options);
   std::unique_ptr<trainers::BestResponseOracle> oracle;
   if (method == "ppo") {
+    trainers::PpoOptions ppo;  // defaults, with the gradient BR's budget, as `fsp --br ppo`
+    trainers::match_gradient_budget(ppo, options);
     oracle = std::make_unique<trainers::PpoBestResponse>(ppo);
   } else {
     oracle = std::make_unique<trainers::GradientBestResponse>(options);
