@@ -1117,68 +1117,30 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
 };
 
 // =====================================================================================
-// Clamp to the sentinel, and sentinel to infinity: elementwise, one pass each way.
-
-class ClampFunction : public torch::autograd::Function<ClampFunction> {
+// Clamp to the sentinel, and sentinel to infinity: elementwise maps between +-inf and the
+// sentinel +-big that stands in for it inside the kernels. to_inf false: clamp x to [-big, big]; the gradient passes where x was inside,
+// and not at NaN, as in at::clamp. to_inf true: |x| >= big / 2 becomes +-inf; the gradient
+// passes where x was mapped to itself, and at NaN, as in the fallback's where().
+class SentinelMapFunction : public torch::autograd::Function<SentinelMapFunction> {
  public:
-  static Tensor forward(AutogradContext* ctx, const Tensor& input, double big) {
+  static Tensor forward(AutogradContext* ctx, const Tensor& input, double big, bool to_inf) {
     const Tensor x = input.contiguous();
     Tensor out = at::empty_like(x);
-    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_clamp_to_sentinel", [&] {
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_sentinel_map", [&] {
       const scalar_t* px = x.data_ptr<scalar_t>();
       scalar_t* po = out.data_ptr<scalar_t>();
-      const auto hi = static_cast<scalar_t>(big);
-      at::parallel_for(0, x.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
-        for (int64_t i = begin; i < end; ++i) {
-          const scalar_t v = px[i];
-          po[i] = v < -hi ? -hi : (v > hi ? hi : v);  // NaN stays NaN, as in at::clamp
-        }
-      });
-    });
-    ctx->saved_data["big"] = big;
-    ctx->save_for_backward({x});
-    return out;
-  }
-
-  static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
-    check_not_double_backward();
-    const Tensor x = ctx->get_saved_variables()[0];
-    const Tensor g = grad_outputs[0].contiguous();
-    const double big = ctx->saved_data["big"].toDouble();
-    Tensor gx = at::empty_like(g);
-    AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_clamp_to_sentinel_backward", [&] {
-      const scalar_t* px = x.data_ptr<scalar_t>();
-      const scalar_t* pg = g.data_ptr<scalar_t>();
-      scalar_t* po = gx.data_ptr<scalar_t>();
-      const auto hi = static_cast<scalar_t>(big);
-      at::parallel_for(0, g.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
-        for (int64_t i = begin; i < end; ++i) {
-          po[i] = (px[i] >= -hi && px[i] <= hi) ? pg[i] : scalar_t(0);
-        }
-      });
-    });
-    return {gx, Tensor()};
-  }
-};
-
-class SentinelFunction : public torch::autograd::Function<SentinelFunction> {
- public:
-  static Tensor forward(AutogradContext* ctx, const Tensor& input, double big) {
-    const Tensor x = input.contiguous();
-    Tensor out = at::empty_like(x);
-    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "stl_sentinel_to_inf", [&] {
-      const scalar_t* px = x.data_ptr<scalar_t>();
-      scalar_t* po = out.data_ptr<scalar_t>();
-      const auto hi = static_cast<scalar_t>(0.5 * big);
+      const auto hi = static_cast<scalar_t>(to_inf ? 0.5 * big : big);
       const auto inf = std::numeric_limits<scalar_t>::infinity();
+      const scalar_t top = to_inf ? inf : hi;
       at::parallel_for(0, x.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
         for (int64_t i = begin; i < end; ++i) {
           const scalar_t v = px[i];
-          po[i] = v >= hi ? inf : (v <= -hi ? -inf : v);
+          po[i] = v >= hi ? top : (v <= -hi ? -top : v);  // NaN stays NaN
         }
       });
     });
     ctx->saved_data["big"] = big;
+    ctx->saved_data["to_inf"] = to_inf;
     ctx->save_for_backward({x});
     return out;
   }
@@ -1188,20 +1150,22 @@ class SentinelFunction : public torch::autograd::Function<SentinelFunction> {
     const Tensor x = ctx->get_saved_variables()[0];
     const Tensor g = grad_outputs[0].contiguous();
     const double big = ctx->saved_data["big"].toDouble();
+    const bool to_inf = ctx->saved_data["to_inf"].toBool();
     Tensor gx = at::empty_like(g);
-    AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_sentinel_to_inf_backward", [&] {
+    AT_DISPATCH_FLOATING_TYPES(g.scalar_type(), "stl_sentinel_map_backward", [&] {
       const scalar_t* px = x.data_ptr<scalar_t>();
       const scalar_t* pg = g.data_ptr<scalar_t>();
       scalar_t* po = gx.data_ptr<scalar_t>();
-      const auto hi = static_cast<scalar_t>(0.5 * big);
+      const auto hi = static_cast<scalar_t>(to_inf ? 0.5 * big : big);
       at::parallel_for(0, g.numel(), int64_t{1} << 15, [&](int64_t begin, int64_t end) {
         for (int64_t i = begin; i < end; ++i) {
-          // As the fallback's where(): NaN is neither mapped nor masked.
-          po[i] = (px[i] >= hi || px[i] <= -hi) ? scalar_t(0) : pg[i];
+          const scalar_t v = px[i];
+          const bool passes = to_inf ? !(v >= hi || v <= -hi) : (v >= -hi && v <= hi);
+          po[i] = passes ? pg[i] : scalar_t(0);
         }
       });
     });
-    return {gx, Tensor()};
+    return {gx, Tensor(), Tensor()};
   }
 };
 
@@ -1231,12 +1195,12 @@ bool all_within(const at::Tensor& x, double bound, bool inclusive) {
 // one read-only pass to find out spares the op's output and its backward pass.
 at::Tensor clamp_to_sentinel(const at::Tensor& x, double big) {
   if (x.is_contiguous() && all_within(x, big, /*inclusive=*/true)) return x;
-  return ClampFunction::apply(x, big);
+  return SentinelMapFunction::apply(x, big, /*to_inf=*/false);
 }
 
 at::Tensor sentinel_to_inf(const at::Tensor& x, double big) {
   if (x.is_contiguous() && all_within(x, 0.5 * big, /*inclusive=*/false)) return x;
-  return SentinelFunction::apply(x, big);
+  return SentinelMapFunction::apply(x, big, /*to_inf=*/true);
 }
 
 bool available(const at::Tensor& x) {
