@@ -111,8 +111,14 @@ void FspConfig::validate() const {
   if (ppo_episodes < 0) throw UserError("--ppo-episodes must be >= 0");
   if (ppo_episodes_per_update < 1) throw UserError("--ppo-episodes-per-update must be >= 1");
   if (ppo_update_epochs < 1) throw UserError("--ppo-update-epochs must be >= 1");
-  if (ppo_minibatches < 1 || ppo_minibatches > ppo_episodes_per_update) {
-    throw UserError("--ppo-minibatches must be in [1, --ppo-episodes-per-update]");
+  if (ppo_minibatches < 1 || ppo_minibatches > ppo_episodes_per_update ||
+      ppo_episodes_per_update % ppo_minibatches != 0) {
+    throw UserError("--ppo-minibatches must be in [1, --ppo-episodes-per-update] and divide it");
+  }
+  if (br == "ppo" && warm_start) {
+    throw UserError(
+        "--warm-start applies to --br grad only: PPO best responses start from a fresh "
+        "orthogonal init (docs/ppo.md)");
   }
   if (!positive(ppo_lr)) throw UserError("--ppo-lr must be > 0");
   if (!unit(ppo_gamma)) throw UserError("--ppo-gamma must be in [0, 1]");

@@ -66,12 +66,14 @@ expect_error fsp_missing "cannot open" fsp --scenario "$tmp/none.yaml" --out "$t
 expect_error fsp_br "--br must be grad or ppo, got 'sgd'" fsp --scenario "$configs/vehicles.yaml" --br sgd --out "$tmp/run_br"
 expect_error fsp_ppo_lr "--ppo-lr must be > 0" fsp --scenario "$configs/vehicles.yaml" --br ppo --ppo-lr 0 --out "$tmp/run_ppo"
 expect_error fsp_ppo_minibatches "--ppo-minibatches must be in" fsp --scenario "$configs/vehicles.yaml" --br ppo --ppo-minibatches 64 --out "$tmp/run_ppo"
+expect_error fsp_ppo_minibatches_divide "--ppo-minibatches must be in [1, --ppo-episodes-per-update] and divide it" fsp --scenario "$configs/vehicles.yaml" --br ppo --ppo-minibatches 5 --out "$tmp/run_ppo"
+expect_error fsp_ppo_warm "--warm-start applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --warm-start --out "$tmp/run_ppo_warm"
 expect_error fsp_epochs "--epochs must be >= 1" fsp --scenario "$configs/vehicles.yaml" --epochs 0 --out "$tmp/run_ep"
 expect_error fsp_warm_from "--warm-start-from must be previous or best, got 'last'" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from last --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"
 expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
 expect_error exploit_run "is not a run folder" exploit --run "$tmp"
-for d in run_init run_dt run_type run_key run_sig run_missing run_br run_ep run_warm run_avg; do
+for d in run_init run_dt run_type run_key run_sig run_missing run_br run_ppo run_ppo_warm run_ep run_warm run_avg; do
   [ -e "$tmp/$d" ] && { echo "FAIL: $d was created by a refused run"; fail=1; }
 done
 "$bin" fsp --help | grep -q -- "--resume" || { echo "FAIL fsp --help"; fail=1; }

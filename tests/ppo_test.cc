@@ -163,7 +163,7 @@ TEST(Ppo, LearnsToReachFromTheTerminalRewardAlone) {
   const policies::MixturePolicy opp = still_opponent(s);
   PpoOptions o;
   o.hidden = 16;
-  o.total_episodes = 32 * 60;  // 60 updates of 32 episodes
+  o.total_episodes = 32 * 60;  // 58 updates of 32 episodes, each with 1 evaluation episode
   o.lr = 1e-3;
   trainers::PpoBestResponse ppo(o);
   trainers::BrRequest req;
