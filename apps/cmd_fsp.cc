@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -46,7 +47,27 @@ struct FspArgs {
   std::string resume;
   bool plots = true;
   bool iterations_given = false;  // on --resume, only an explicit --iterations extends a run
+  std::vector<std::string> given;  // the config keys set on the command line
 };
+
+// With --resume the run's config.yaml decides every setting; a flag given again must
+// agree with it (a changed one would be ignored, or make the run's folder lie about how it
+// was made). --iterations is the exception: it extends the run.
+void check_resume_flags(const FspArgs& args, const FspConfig& saved, const std::string& dir) {
+  if (!args.out.empty()) throw UserError("give --out for a new run or --resume, not both");
+  const auto want = saved.fields();
+  const auto got = args.config.fields();
+  for (const std::string& key : args.given) {
+    if (key == "iterations") continue;
+    if (got.at(key) != want.at(key)) {
+      std::string flag = key;
+      std::replace(flag.begin(), flag.end(), '_', '-');
+      throw UserError("--" + flag + " " + got.at(key) + " differs from the run's " + want.at(key) +
+                      " (" + dir + "/config.yaml): a resumed run keeps its settings; start a " +
+                      "new run with --out to change them");
+    }
+  }
+}
 
 bool is_dir(const std::string& path) {
   struct stat st {};
@@ -240,6 +261,7 @@ void run_fsp(FspArgs args) {
     }
     const int more = config.iterations;
     config = FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
+    check_resume_flags(args, config, dir);
     if (args.iterations_given) config.iterations = std::max(config.iterations, more);
   }
   config.validate();
@@ -259,6 +281,9 @@ void run_fsp(FspArgs args) {
   if (resuming && path_exists(dir + "/state.json")) state = read_state(dir);
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);
+  // The log follows state.json, the commit point: a kill between the two in the last
+  // iteration leaves nothing to run that would rewrite it.
+  write_exploitability_csv(dir, state);
   // config.yaml last: its presence marks a folder that --resume can continue.
   io::write_file_atomic(dir + "/config.yaml", config.to_yaml());
 
@@ -267,7 +292,7 @@ void run_fsp(FspArgs args) {
   Progress progress(config.iterations);
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
                                       dtype};
-  fsp_options.warm_from_best_member = config.warm_start_from == "best";
+  fsp_options.warm_from_best_member = config.warm_start && config.warm_start_from == "best";
   trainers::StlFspProblem problem(
       scenario, *oracle, fsp_options, dir + "/policies",
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
@@ -336,7 +361,6 @@ void run_exploit(const ExploitArgs& args) {
                     " finished iterations (0.." + std::to_string(done) + ")");
   }
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
-  const auto rule = run.averaging;
   // the averages of iteration k
   const std::vector<double> ego_weights = run.average_weights(k, Role::kEgo);
   const std::vector<double> opp_weights = run.average_weights(k, Role::kOpp);
@@ -349,7 +373,8 @@ void run_exploit(const ExploitArgs& args) {
   br.warm_start = args.from_population;
   if (args.from_population) br.restarts += 1;
   const trainers::GradientBestResponse oracle(br);
-  trainers::StlFspOptions fsp_options{config.init, args.seed, true, config.hidden, br.dtype};
+  trainers::StlFspOptions fsp_options{config.init, args.seed, config.parallel_brs, config.hidden,
+                                      br.dtype};
   fsp_options.warm_from_best_member = args.from_population;
   trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
@@ -360,12 +385,12 @@ void run_exploit(const ExploitArgs& args) {
                "the averages of iteration %d\n",
                args.restarts, args.from_population ? " + 1 from the best population member" : "",
                br.epochs, k);
-  // Iteration k of the same loop, from the state it started with, computes exactly the
-  // quantities the run logged (the history entries before k only fix the iteration count).
-  trainers::FspState start{ego_weights, opp_weights, std::vector<trainers::IterationSummary>(k)};
-  const trainers::FspState after =
-      trainers::run_fictitious_play(problem, {k + 1, rule}, std::move(start));
-  const trainers::IterationSummary& s = after.history.back();
+  // Iteration k of the same loop, from the averages it started with, computes exactly the
+  // quantities the run logged (the history entries before k only fix the iteration count);
+  // the averaging update that would follow is not needed.
+  const trainers::FspState start{ego_weights, opp_weights,
+                                 std::vector<trainers::IterationSummary>(k)};
+  const trainers::IterationSummary s = trainers::play_iteration(problem, start, k);
   nlohmann::json j = summary_json(s);
   j["run"] = dir;
   j["restarts"] = args.restarts;  // from scratch
@@ -420,7 +445,7 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--out", args->out, "new run folder");
   cmd->add_option("--resume", args->resume, "continue the run in this folder");
   cmd->add_option("--averaging", c.averaging,
-                  "uniform (the paper's eq.) | gwfp (alpha = 2/(k+2)) | nash (Nash of the "
+                  "uniform (pi_0 and every BR, equal weights) | gwfp (alpha = 2/(k+2)) | nash (Nash of the "
                   "restricted game of all policies so far: double oracle / PSRO)")
       ->capture_default_str();
   cmd->add_option("--epochs", c.epochs, "BR training epochs")->capture_default_str();
@@ -492,8 +517,16 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--ppo-init-log-std", c.ppo_init_log_std, "initial log-std of the Gaussian")
       ->capture_default_str()
       ->group(ppo);
-  cmd->callback([args, iterations]() {
+  cmd->callback([args, iterations, cmd]() {
     args->iterations_given = iterations->count() > 0;
+    const auto keys = args->config.fields();
+    for (const CLI::Option* opt : cmd->get_options()) {
+      if (opt->count() == 0) continue;
+      for (std::string name : opt->get_lnames()) {
+        std::replace(name.begin(), name.end(), '-', '_');
+        if (keys.count(name)) args->given.push_back(name);
+      }
+    }
     if (args->resume.empty() && args->config.scenario.empty()) {
       throw UserError("--scenario is required for a new run");
     }

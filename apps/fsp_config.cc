@@ -75,6 +75,16 @@ std::string FspConfig::to_yaml() const {
   return std::string(e.c_str()) + "\n";
 }
 
+std::map<std::string, std::string> FspConfig::fields() const {
+  std::map<std::string, std::string> out;
+  visit(*this, [&out](const char* key, const auto& value) {
+    YAML::Emitter e;
+    e << value;
+    out[key] = e.c_str();
+  });
+  return out;
+}
+
 FspConfig FspConfig::from_yaml(const std::string& text, const std::string& source) {
   io::YamlMap m(io::parse_yaml(text, source), "");
   FspConfig c;
@@ -94,6 +104,9 @@ void FspConfig::validate() const {
   if (restarts < 1) throw UserError("--restarts must be >= 1");
   if (warm_start_from != "previous" && warm_start_from != "best") {
     throw UserError("--warm-start-from must be previous or best, got '" + warm_start_from + "'");
+  }
+  if (warm_start_from == "best" && !warm_start) {
+    throw UserError("--warm-start-from best needs --warm-start");
   }
   stl::parse_semantics(train_semantics);
   if (!(temperature > 0) || !std::isfinite(temperature)) {

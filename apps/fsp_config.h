@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 
 namespace stlgame::apps {
@@ -48,6 +49,8 @@ struct FspConfig {
 
   // YAML text of every field (defaults included).
   std::string to_yaml() const;
+  // Every field's key (as in config.yaml) and its value as YAML text.
+  std::map<std::string, std::string> fields() const;
   // Every key is read strictly: an unknown key or a wrong type is a UserError naming it;
   // a missing key keeps its default.
   static FspConfig from_yaml(const std::string& text, const std::string& source);

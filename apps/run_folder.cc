@@ -84,7 +84,16 @@ void write_state(const std::string& dir, const trainers::FspState& state) {
   j["ego_weights"] = state.ego_weights;
   j["opp_weights"] = state.opp_weights;
   j["history"] = nlohmann::json::array();
-  for (const auto& s : state.history) j["history"].push_back(summary_json(s));
+  for (const auto& s : state.history) {
+    nlohmann::json h = summary_json(s);
+    // The averages iteration k measured, so `exploit --iteration k` checks the very same
+    // profile under every averaging rule (state files before this field lack it).
+    if (!s.ego_average.empty()) {
+      h["ego_average"] = s.ego_average;
+      h["opp_average"] = s.opp_average;
+    }
+    j["history"].push_back(std::move(h));
+  }
   io::write_file_atomic(dir + "/state.json", j.dump(1) + "\n");
 }
 
@@ -106,6 +115,16 @@ trainers::FspState read_state(const std::string& dir) {
       s.average_value = h.at("average_value").get<double>();
       s.wall_seconds = h.at("wall_seconds").get<double>();
       s.simulated_steps = h.at("simulated_steps").get<int64_t>();
+      if (h.contains("ego_average")) {
+        s.ego_average = h.at("ego_average").get<std::vector<double>>();
+        s.opp_average = h.at("opp_average").get<std::vector<double>>();
+        const size_t n = state.history.size() + 1;  // policies 0..k
+        if (s.ego_average.size() != n || s.opp_average.size() != n) {
+          throw UserError("'" + path + "' is inconsistent: the averages of iteration " +
+                          std::to_string(state.history.size()) + " do not have " +
+                          std::to_string(n) + " weights");
+        }
+      }
       state.history.push_back(s);
     }
   } catch (const nlohmann::json::exception& e) {
@@ -142,9 +161,15 @@ RunFolder RunFolder::open(const std::string& dir) {
 std::vector<double> RunFolder::average_weights(int k, Role role) const {
   STLGAME_CHECK(k >= 0 && k <= done(), "iteration within the run");
   if (k == done()) return role == Role::kEgo ? state.ego_weights : state.opp_weights;
+  const trainers::IterationSummary& logged = state.history[static_cast<size_t>(k)];
+  if (!logged.ego_average.empty()) {
+    return role == Role::kEgo ? logged.ego_average : logged.opp_average;
+  }
+  // A state file written before the averages were logged: rebuild them.
   if (averaging == trainers::AveragingRule::kRestrictedNash) {
     // The restricted game of iteration k: policies 0..k of each player, solved as the
-    // loop solved it (the same rollouts, so the same weights).
+    // loop solved it (the same rollouts and thread count give the same weights; the
+    // restricted games are degenerate, so other round-off may pick another vertex).
     const auto options = at::TensorOptions().dtype(scalar_type(config));
     std::vector<policies::LstmStack> ego, opp;
     for (int i = 0; i <= k; ++i) {

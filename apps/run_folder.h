@@ -55,7 +55,8 @@ struct RunFolder {
   static RunFolder open(const std::string& dir);
 
   // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k
-  // answered. Under the 'nash' rule this solves the restricted game of policies 0..k.
+  // answered, as logged in state.json (k = done: the final averages). State files from
+  // before that log rebuild them; under the 'nash' rule by solving the restricted game.
   std::vector<double> average_weights(int k, trainers::Role role) const;
   policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
 };

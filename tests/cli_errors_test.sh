@@ -70,6 +70,7 @@ expect_error fsp_ppo_minibatches_divide "--ppo-minibatches must be in [1, --ppo-
 expect_error fsp_ppo_warm "--warm-start applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --warm-start --out "$tmp/run_ppo_warm"
 expect_error fsp_epochs "--epochs must be >= 1" fsp --scenario "$configs/vehicles.yaml" --epochs 0 --out "$tmp/run_ep"
 expect_error fsp_warm_from "--warm-start-from must be previous or best, got 'last'" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from last --out "$tmp/run_warm"
+expect_error fsp_warm_from_alone "--warm-start-from best needs --warm-start" fsp --scenario "$configs/vehicles.yaml" --warm-start-from best --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"
 expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
 expect_error exploit_run "is not a run folder" exploit --run "$tmp"

@@ -88,3 +88,31 @@ assert j["from_population"] is True and j["restarts"] == 1, j
 assert j["gain_ego"] >= -1e-5 and j["gain_opp"] >= -1e-5, j
 print(f"ok: exploit --from-population gains {j['gain_ego']:.4f}, {j['gain_opp']:.4f} >= 0")
 PY
+
+# state.json logs the averages each iteration measured (what `exploit --iteration k`
+# checks): policies 0..k, a probability vector each; uniform weights under the default rule.
+/usr/bin/python3 - "$tmp/whole/state.json" "$tmp/whole/config.yaml" <<'PY' || exit 1
+import json, sys
+j = json.load(open(sys.argv[1]))
+uniform = "averaging: uniform" in open(sys.argv[2]).read()
+for k, h in enumerate(j["history"]):
+    for role in ("ego_average", "opp_average"):
+        w = h[role]
+        assert len(w) == k + 1 and abs(sum(w) - 1) < 1e-9 and min(w) >= 0, (k, role, w)
+        if uniform:
+            assert max(abs(x - 1 / (k + 1)) for x in w) < 1e-12, (k, role, w)
+print("ok: state.json logs the averages of every iteration")
+PY
+
+# --resume keeps the run's settings: a flag that disagrees with config.yaml is refused
+# (exit 2, naming the flag) and leaves the folder as it was; the same value is accepted.
+before=$(cat "$tmp/whole"/*.json "$tmp/whole/config.yaml" "$tmp/whole/exploitability.csv" | md5sum)
+"$bin" --threads 1 fsp --resume "$tmp/whole" --iterations 6 --lr 0.5 --no-plots >/dev/null 2>"$tmp/err"
+rc=$?
+[ "$rc" -eq 2 ] || { echo "FAIL: --resume with a changed --lr exited $rc, expected 2"; exit 1; }
+grep -q -- "--lr 0.5 differs from the run's 0.001" "$tmp/err" || { echo "FAIL: message: $(cat "$tmp/err")"; exit 1; }
+after=$(cat "$tmp/whole"/*.json "$tmp/whole/config.yaml" "$tmp/whole/exploitability.csv" | md5sum)
+[ "$before" = "$after" ] || { echo "FAIL: a refused --resume changed the run folder"; exit 1; }
+"$bin" --threads 1 fsp --resume "$tmp/whole" --seed 3 --no-plots >/dev/null 2>"$tmp/err" \
+  || { echo "FAIL: --resume with the run's own --seed: $(cat "$tmp/err")"; exit 1; }
+echo "ok: --resume refuses a changed setting and accepts the run's own"

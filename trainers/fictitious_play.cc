@@ -1,6 +1,8 @@
 #include "trainers/fictitious_play.h"
 
 #include <chrono>
+#include <cmath>
+#include <stdexcept>
 #include <tuple>
 
 #include "stlgame/error.h"
@@ -63,7 +65,39 @@ std::vector<double> padded(std::vector<double> w) {
   w.push_back(0.0);
   return w;
 }
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
 }  // namespace
+
+IterationSummary play_iteration(FspProblem& problem, const FspState& state, int k) {
+  const auto start = std::chrono::steady_clock::now();
+  const int64_t steps_before = problem.simulated_steps();
+  problem.add_best_responses(state.ego_weights, state.opp_weights, k);
+  const size_t n = state.ego_weights.size() + 1;
+  IterationSummary s;
+  s.iteration = k;
+  s.ego_average = state.ego_weights;
+  s.opp_average = state.opp_weights;
+  s.br_ego_value = problem.utility(pure_last(n), padded(state.opp_weights));
+  s.br_opp_value = problem.utility(padded(state.ego_weights), pure_last(n));
+  s.average_value = problem.utility(padded(state.ego_weights), padded(state.opp_weights));
+  if (!std::isfinite(s.br_ego_value) || !std::isfinite(s.br_opp_value) ||
+      !std::isfinite(s.average_value)) {
+    throw std::runtime_error("FSP iteration " + std::to_string(k) +
+                             ": an expected robustness is not finite (U(BR_ego, avg_opp) " +
+                             std::to_string(s.br_ego_value) + ", U(avg_ego, BR_opp) " +
+                             std::to_string(s.br_opp_value) + ", U(avg, avg) " +
+                             std::to_string(s.average_value) + ")");
+  }
+  s.gain_ego = s.br_ego_value - s.average_value;
+  s.gain_opp = s.average_value - s.br_opp_value;
+  s.exploitability = s.gain_ego + s.gain_opp;
+  s.simulated_steps = problem.simulated_steps() - steps_before;
+  s.wall_seconds = seconds_since(start);
+  return s;
+}
 
 FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, FspState state,
                              const IterationCallback& callback) {
@@ -73,16 +107,8 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
   for (int k = state.next_iteration(); k < options.iterations; ++k) {
     const auto start = std::chrono::steady_clock::now();
     const int64_t steps_before = problem.simulated_steps();
-    problem.add_best_responses(state.ego_weights, state.opp_weights, k);
+    IterationSummary s = play_iteration(problem, state, k);
     const size_t n = state.ego_weights.size() + 1;
-    IterationSummary s;
-    s.iteration = k;
-    s.br_ego_value = problem.utility(pure_last(n), padded(state.opp_weights));
-    s.br_opp_value = problem.utility(padded(state.ego_weights), pure_last(n));
-    s.average_value = problem.utility(padded(state.ego_weights), padded(state.opp_weights));
-    s.gain_ego = s.br_ego_value - s.average_value;
-    s.gain_opp = s.average_value - s.br_opp_value;
-    s.exploitability = s.gain_ego + s.gain_opp;
     if (options.averaging == AveragingRule::kRestrictedNash) {
       std::tie(state.ego_weights, state.opp_weights) =
           restricted_nash_weights(problem.payoff_matrix(), n, n);
@@ -90,9 +116,9 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
       state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
       state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);
     }
+    // The whole iteration, the averaging update included.
     s.simulated_steps = problem.simulated_steps() - steps_before;
-    s.wall_seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    s.wall_seconds = seconds_since(start);
     state.history.push_back(s);
     if (callback && callback(s, state) == CallbackResult::kStop) break;
   }

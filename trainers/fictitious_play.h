@@ -21,7 +21,7 @@ enum class Role { kEgo, kOpp };
 std::string to_string(Role role);
 
 enum class AveragingRule {
-  kUniform,              // uniform over the initial policy and every BR (the paper's eq.)
+  kUniform,              // uniform over the initial policy and every BR (docs/fsp.md)
   kGeneralizedWeakened,  // pi_{k+1} = (1 - a) pi_k + a BR, a = 2 / (k + 2)
   // The Nash equilibrium of the restricted game whose strategies are the policies found
   // so far (the double-oracle / PSRO meta-solver): needs FspProblem::payoff_matrix().
@@ -57,6 +57,8 @@ struct IterationSummary {
   double exploitability = 0;    // gain_ego + gain_opp
   double wall_seconds = 0;      // this iteration
   int64_t simulated_steps = 0;  // this iteration, all BR training and evaluation
+  // The averages the BRs responded to and E_k measured: avg_ego_k, avg_opp_k.
+  std::vector<double> ego_average, opp_average;
 };
 
 struct FspState {
@@ -74,6 +76,12 @@ struct FspOptions {
 
 enum class CallbackResult { kContinue, kStop };
 using IterationCallback = std::function<CallbackResult(const IterationSummary&, const FspState&)>;
+
+// Iteration k up to, not including, the averaging update: appends BR_ego and BR_opp
+// against the state's averages and measures E_k, the gains and the three utilities
+// (wall_seconds and simulated_steps: this part's). A non-finite utility is an error.
+// `stlgame exploit` calls this alone; run_fictitious_play calls it and then updates.
+IterationSummary play_iteration(FspProblem& problem, const FspState& state, int k);
 
 // Runs iterations state.next_iteration() .. options.iterations - 1 and returns the final
 // state. The callback runs after every iteration (checkpointing, progress, early stop).
