@@ -59,6 +59,7 @@ add_library(stlgame_core
   stlgame/stl/robustness.cc
   stlgame/stl/temporal_kernels.cc
   stlgame/io/csv.cc
+  stlgame/io/files.cc
   stlgame/io/yaml_config.cc
   stlgame/threads.cc
 )

@@ -27,7 +27,7 @@
 #include "policies/actor_wrappers.h"
 #include "policies/torchscript_policy.h"
 #include "stlgame/error.h"
-#include "stlgame/io/yaml_config.h"
+#include "stlgame/io/files.h"
 #include "trainers/rollout.h"
 
 namespace stlgame::apps {

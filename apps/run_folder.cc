@@ -7,8 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "stlgame/error.h"
-#include "stlgame/io/csv.h"
-#include "stlgame/io/yaml_config.h"
+#include "stlgame/io/files.h"
 #include "trainers/ppo.h"
 #include "trainers/stl_fsp.h"
 

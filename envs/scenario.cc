@@ -5,7 +5,7 @@
 #include <algorithm>
 
 #include "stlgame/error.h"
-#include "stlgame/io/csv.h"
+#include "stlgame/io/files.h"
 #include "stlgame/io/yaml_config.h"
 #include "stlgame/stl/parser.h"
 

@@ -7,11 +7,13 @@
 
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 #include <tuple>
 
 #include "policies/lstm_cell_kernels.h"
 #include "stlgame/error.h"
 #include "stlgame/fused.h"
+#include "stlgame/io/files.h"
 
 namespace stlgame::policies {
 namespace {
@@ -266,19 +268,16 @@ void LstmStack::set_requires_grad(bool on) {
 }
 
 void LstmStack::save(const std::string& path) const {
-  const std::string tmp = path + ".tmp";
+  std::ostringstream bytes;
   try {
     std::vector<at::Tensor> tensors;
     for (const auto& t : parameters()) tensors.push_back(t.detach().to(at::kCPU));
-    torch::save(tensors, tmp);
+    torch::save(tensors, bytes);
   } catch (const c10::Error& e) {
-    std::remove(tmp.c_str());
-    throw UserError("cannot write checkpoint '" + tmp + "'");
+    throw UserError("cannot serialize checkpoint '" + path + "'");
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw UserError("cannot rename checkpoint '" + tmp + "' to '" + path + "'");
-  }
+  // Temp file, fsync, rename: as durable as state.json, which refers to it.
+  io::write_file_atomic(path, bytes.str());
 }
 
 LstmStack LstmStack::load(const std::string& path, at::TensorOptions options) {

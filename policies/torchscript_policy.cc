@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "stlgame/error.h"
+#include "stlgame/io/files.h"
 
 namespace stlgame::policies {
 namespace {
@@ -106,17 +107,13 @@ void export_torchscript(const LstmStack& stack, const std::vector<double>& weigh
   m.register_attribute("source", c10::StringType::get(), metadata.source);
   m.define(kModuleSource);
 
-  const std::string tmp = path + ".tmp";
+  std::ostringstream bytes;
   try {
-    m.save(tmp);
+    m.save(bytes);
   } catch (const std::exception& e) {
-    std::remove(tmp.c_str());
     throw UserError("cannot write '" + path + "': " + first_line(e.what()));
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw UserError("cannot rename '" + tmp + "' to '" + path + "'");
-  }
+  io::write_file_atomic(path, bytes.str());  // temp file, fsync, rename
 }
 
 // ---------------------------------------------------------------------------------

@@ -8,6 +8,7 @@
 
 #include "envs/scenario.h"
 #include "stlgame/error.h"
+#include "stlgame/io/files.h"
 #include "stlgame/io/csv.h"
 #include "stlgame/io/yaml_config.h"
 #include "stlgame/stl/formula.h"

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "stlgame/error.h"
+#include "stlgame/io/files.h"
 
 namespace stlgame::io {
 namespace {
@@ -58,15 +59,6 @@ std::string shown(const std::string& s) {
 }
 
 }  // namespace
-
-std::string read_text_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw UserError("cannot open '" + path + "': " + std::strerror(errno));
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw UserError("cannot read '" + path + "'");
-  return buffer.str();
-}
 
 TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
   std::istringstream in(text);

@@ -20,7 +20,4 @@ TraceTable parse_trace_csv(const std::string& text, const std::string& source);
 // Reads a file and parses it; a missing or unreadable file is a UserError too.
 TraceTable read_trace_csv(const std::string& path);
 
-// Whole file as a string, or UserError naming the path.
-std::string read_text_file(const std::string& path);
-
 }  // namespace stlgame::io

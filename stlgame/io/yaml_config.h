@@ -53,9 +53,4 @@ std::string scalar_key(const YAML::Node& key, const std::string& mapping_path);
 // Parses YAML text; a syntax error is a UserError with the line and column.
 YAML::Node parse_yaml(const std::string& text, const std::string& source);
 
-// Writes `text` to `path` atomically: a temporary file in the same folder, flushed, then
-// renamed over the target. A failure (full disk, unwritable folder) is a UserError and
-// leaves any earlier file at `path` untouched.
-void write_file_atomic(const std::string& path, const std::string& text);
-
 }  // namespace stlgame::io

@@ -23,7 +23,7 @@ function(stlgame_fuzz_target name)
 endfunction()
 
 stlgame_fuzz_target(fuzz_spec fuzz_spec.cc ${src}/stlgame/stl/parser.cc ${src}/stlgame/stl/formula.cc)
-stlgame_fuzz_target(fuzz_csv fuzz_csv.cc ${src}/stlgame/io/csv.cc)
+stlgame_fuzz_target(fuzz_csv fuzz_csv.cc ${src}/stlgame/io/csv.cc ${src}/stlgame/io/files.cc)
 stlgame_fuzz_target(fuzz_config fuzz_config.cc ${src}/apps/fsp_config.cc
                     ${src}/stlgame/io/yaml_config.cc ${src}/trainers/fictitious_play.cc
                     ${src}/trainers/matrix_game.cc
@@ -31,6 +31,6 @@ stlgame_fuzz_target(fuzz_config fuzz_config.cc ${src}/apps/fsp_config.cc
 target_link_libraries(fuzz_config PRIVATE yaml-cpp Eigen3::Eigen)
 stlgame_fuzz_target(fuzz_scenario fuzz_scenario.cc ${src}/envs/scenario.cc ${src}/envs/games.cc
                     ${src}/stlgame/io/yaml_config.cc ${src}/stlgame/io/csv.cc
-                    ${src}/stlgame/stl/parser.cc ${src}/stlgame/stl/formula.cc
+                    ${src}/stlgame/io/files.cc ${src}/stlgame/stl/parser.cc ${src}/stlgame/stl/formula.cc
                     ${src}/stlgame/stl/robustness.cc ${src}/stlgame/stl/temporal_kernels.cc)
 target_link_libraries(fuzz_scenario PRIVATE ${TORCH_LIBRARIES} yaml-cpp Eigen3::Eigen fmt::fmt)
