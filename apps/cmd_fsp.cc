@@ -442,7 +442,9 @@ void register_fsp_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seed", c.seed, "random seed")->capture_default_str();
   cmd->add_option("--out", args->out, "new run folder");
-  cmd->add_option("--resume", args->resume, "continue the run in this folder");
+  cmd->add_option("--resume", args->resume,
+                  "continue the run in this folder with the settings of its config.yaml "
+                  "(--iterations extends it; other flags must agree)");
   cmd->add_option("--averaging", c.averaging,
                   "uniform (pi_0 and every BR, equal weights) | gwfp (alpha = 2/(k+2)) | nash (Nash of the "
                   "restricted game of all policies so far: double oracle / PSRO)")
