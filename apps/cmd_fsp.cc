@@ -446,8 +446,9 @@ void register_fsp_command(CLI::App& app) {
                   "continue the run in this folder with the settings of its config.yaml "
                   "(--iterations extends it; other flags must agree)");
   cmd->add_option("--averaging", c.averaging,
-                  "uniform (pi_0 and every BR, equal weights) | gwfp (alpha = 2/(k+2)) | nash (Nash of the "
-                  "restricted game of all policies so far: double oracle / PSRO)")
+                  "uniform (pi_0 and every BR, equal weights) | gwfp (alpha = 2/(k+2)) | "
+                  "nash (Nash of the restricted game of all policies so far: double oracle / "
+                  "PSRO)")
       ->capture_default_str();
   cmd->add_option("--epochs", c.epochs, "BR training epochs")->capture_default_str();
   cmd->add_option("--lr", c.lr, "Adam learning rate")->capture_default_str();

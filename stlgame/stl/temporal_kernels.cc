@@ -1118,9 +1118,10 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
 
 // =====================================================================================
 // Clamp to the sentinel, and sentinel to infinity: elementwise maps between +-inf and the
-// sentinel +-big that stands in for it inside the kernels. to_inf false: clamp x to [-big, big]; the gradient passes where x was inside,
-// and not at NaN, as in at::clamp. to_inf true: |x| >= big / 2 becomes +-inf; the gradient
-// passes where x was mapped to itself, and at NaN, as in the fallback's where().
+// sentinel +-big that stands in for it inside the kernels. to_inf false: clamp x to
+// [-big, big]; the gradient passes where x was inside, and not at NaN, as in at::clamp.
+// to_inf true: |x| >= big / 2 becomes +-inf; the gradient passes where x was mapped to
+// itself, and at NaN, as in the fallback's where().
 class SentinelMapFunction : public torch::autograd::Function<SentinelMapFunction> {
  public:
   static Tensor forward(AutogradContext* ctx, const Tensor& input, double big, bool to_inf) {
