@@ -5,6 +5,7 @@
 # E[rho] for BR_ego, the opponent's E[-rho] for BR_opp; higher is a better response).
 # Usage: benchmarks/br_defaults_study.sh [GAME] > table.md
 set -euo pipefail
+source "$(dirname "$0")/../scripts/help.sh" "$@"
 cd "$(dirname "$0")/.."
 game=${1:-vehicles}
 tmp=$(mktemp -d)

@@ -5,8 +5,8 @@ Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1   (prints markdown on s
 Reads OUT_DIR/{nash,br}_{seen,unseen}.json (written by `stlgame eval`), OUT_DIR/br.log,
 OUT_DIR/times.txt and RUN0/summary.json, RUN1/summary.json.
 """
+import argparse
 import json
-import sys
 from pathlib import Path
 
 # The paper's Table 1 (Yang et al., L4DC 2025): (rho mean, rho std, satisfaction rate %).
@@ -19,10 +19,18 @@ PAPER = {
 
 
 def main():
-    if len(sys.argv) != 6:
-        sys.exit("usage: table1.py GAME OUT_DIR ITERS RUN0 RUN1")
-    game, out, iters = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
-    runs = [Path(sys.argv[4]), Path(sys.argv[5])]
+    parser = argparse.ArgumentParser(prog="table1.py", description=__doc__.splitlines()[0])
+    parser.add_argument("game", choices=sorted(PAPER))
+    parser.add_argument("out", type=Path, metavar="OUT_DIR")
+    parser.add_argument("iters", type=int, metavar="ITERS")
+    parser.add_argument("runs", type=Path, nargs=2, metavar="RUN")
+    args = parser.parse_args()
+    game, out, iters, runs = args.game, args.out, args.iters, args.runs
+    needed = [out / f"{p}_{s}.json" for p in ("nash", "br") for s in ("seen", "unseen")]
+    needed += [out / "br.log", out / "times.txt"] + [r / "summary.json" for r in runs]
+    for path in needed:
+        if not path.is_file():
+            parser.error(f"{path} does not exist")
     res = {(p, s): json.loads((out / f"{p}_{s}.json").read_text())
            for p in ("nash", "br") for s in ("seen", "unseen")}
     lines = [f"| policy | seen rho | seen rate | unseen rho | unseen rate | "

@@ -24,6 +24,7 @@
 # Writes RUNS/table1-GAME-seed{0,1}/, RUNS/table1-GAME/ (policy files, eval JSONs, logs,
 # times.txt) and DOCS/table1_GAME.md, DOCS/table1_GAME_fig4.png.
 set -euo pipefail
+source "$(dirname "$0")/../scripts/help.sh" "$@"
 cd "$(dirname "$0")/.."
 game=${1:?usage: table1_experiment.sh vehicles|drones [ITERS]}
 default_iters=50

@@ -15,6 +15,7 @@ exported policy: an opponent the Nash ego never met (the Table 1 experiment).
   2.25 * (p_ego - p) - 3 * v, mapped to (roll, pitch, thrust) with the paper's gains
   (9.8, -9.8, 2.0 per unit of action; envs/games.cc, DroneModel::paper) and clamped.
 """
+import argparse
 import sys
 from typing import Tuple
 
@@ -86,17 +87,23 @@ class DronePursuer(Pursuer):
 
 
 def main():
-    if len(sys.argv) != 3:
-        sys.exit("usage: make_pursuer.py SCENARIO.yaml OUT.pt")
-    with open(sys.argv[1]) as f:
-        scenario = yaml.safe_load(f)
+    parser = argparse.ArgumentParser(prog="make_pursuer.py",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", metavar="SCENARIO.yaml", help="a game's scenario file")
+    parser.add_argument("out", metavar="OUT.pt", help="the TorchScript file to write")
+    args = parser.parse_args()
+    try:
+        with open(args.scenario) as f:
+            scenario = yaml.safe_load(f)
+    except OSError as e:
+        parser.error(f"cannot read {args.scenario}: {e.strerror}")
     games = {"vehicles": VehiclePursuer, "drones": DronePursuer}
     game = scenario.get("game")
     if game not in games:
         sys.exit(f"error: no pursuer for game '{game}' (have: {', '.join(games)})")
     module = torch.jit.script(games[game](scenario))
-    module.save(sys.argv[2])
-    print(f"written: {sys.argv[2]} ({game} pursuer, scenario {scenario['name']})")
+    module.save(args.out)
+    print(f"written: {args.out} ({game} pursuer, scenario {scenario['name']})")
 
 
 if __name__ == "__main__":

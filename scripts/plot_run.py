@@ -5,8 +5,8 @@ Usage: scripts/plot_run.py RUN_DIR
 Reads RUN_DIR/exploitability.csv, trajectories.csv and scenario.yaml (for the regions).
 Vehicles get a top-down x-y plot; drones get the x-y and x-z projections.
 """
+import argparse
 import csv
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -103,9 +103,11 @@ def plot_trajectories(run, rows, scenario):
 
 
 def main():
-    if len(sys.argv) != 2:
-        sys.exit("usage: plot_run.py RUN_DIR")
-    run = Path(sys.argv[1])
+    parser = argparse.ArgumentParser(prog="plot_run.py", description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, metavar="RUN_DIR", help="an `stlgame fsp` run folder")
+    run = parser.parse_args().run
+    if not (run / "exploitability.csv").is_file():
+        parser.error(f"{run / 'exploitability.csv'} does not exist")
     rows = read_csv(run / "exploitability.csv")
     if rows:
         plot_exploitability(run, rows)

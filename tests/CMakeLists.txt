@@ -72,6 +72,11 @@ add_test(NAME run_folder_faults
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(run_folder_faults PROPERTIES TIMEOUT 600)
 
+# scripts/ and benchmarks/: --help on every script, bad arguments refused before any
+# output is written.
+add_test(NAME scripts_cli
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scripts_cli_test.sh ${PROJECT_SOURCE_DIR})
+
 # TorchScript export read by Debian's python3-torch: an exported mixture, stepped in
 # Python over the observations of a C++ evaluation episode, gives the same actions.
 add_test(NAME torchscript_python

@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# The command-line contract of the project's scripts (scripts/, benchmarks/): `--help`
+# exits 0 and prints the usage without doing any work; bad arguments exit non-zero with a
+# message that names the problem and write nothing. Usage: scripts_cli_test.sh SOURCE_DIR
+set -u
+src=$1
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail=0
+py=/usr/bin/python3
+
+# expect_help NAME FRAGMENT COMMAND...: exit 0, FRAGMENT in stdout.
+expect_help() {
+  local name=$1 fragment=$2
+  shift 2
+  if ! "$@" >"$tmp/out" 2>"$tmp/err"; then
+    echo "FAIL $name --help: exit code $?"; fail=1
+  elif ! grep -qF -- "$fragment" "$tmp/out"; then
+    echo "FAIL $name --help: '$fragment' not in:"; head -3 "$tmp/out"; fail=1
+  fi
+}
+# expect_error NAME FRAGMENT COMMAND...: non-zero exit, FRAGMENT on stderr.
+expect_error() {
+  local name=$1 fragment=$2
+  shift 2
+  "$@" >"$tmp/out" 2>"$tmp/err"
+  local rc=$?
+  if [ "$rc" -eq 0 ]; then
+    echo "FAIL $name: exit code 0"; fail=1
+  elif ! grep -qF -- "$fragment" "$tmp/err"; then
+    echo "FAIL $name: '$fragment' not in:"; cat "$tmp/err"; fail=1
+  fi
+}
+
+# Shell scripts: the header comment is the help text. --help must exit before any work
+# (scripts/demo and scripts/test would install and build otherwise).
+expect_help demo "short fictitious self-play" "$src/scripts/demo" --help
+expect_help test "runs every test through ctest" "$src/scripts/test" -h
+expect_help setup "Usage: scripts/setup" "$src/scripts/setup" --help
+expect_help hardening "Usage: scripts/hardening" "$src/scripts/hardening" --help
+expect_help exploitability_experiment "Usage: benchmarks/exploitability_experiment.sh" \
+  "$src/benchmarks/exploitability_experiment.sh" --help
+expect_help table1_experiment "Usage: benchmarks/table1_experiment.sh" \
+  "$src/benchmarks/table1_experiment.sh" --help
+expect_help br_defaults_study "Usage: benchmarks/br_defaults_study.sh" \
+  "$src/benchmarks/br_defaults_study.sh" --help
+
+# Python scripts: argparse help, and input checked before anything is written.
+for s in benchmarks/plot_exploitability.py benchmarks/exploitability_table.py \
+         benchmarks/table1.py scripts/plot_run.py scripts/plot_eval.py scripts/make_pursuer.py; do
+  expect_help "$s" "usage: $(basename "$s")" "$py" "$src/$s" --help
+done
+expect_error plot_exploitability_no_method "required: --method" \
+  "$py" "$src/benchmarks/plot_exploitability.py" drones
+expect_error plot_exploitability_missing_run "$tmp/nope/exploitability.csv does not exist" \
+  "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
+  --method grad "$tmp/nope"
+mkdir -p "$tmp/empty"
+printf 'iteration,exploitability\n' >"$tmp/empty/exploitability.csv"
+expect_error plot_exploitability_empty_run "has no iterations" \
+  "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
+  --method grad "$tmp/empty"
+if ls "$src"/docs/scripts_cli_test_figure.* >/dev/null 2>&1; then
+  echo "FAIL plot_exploitability: wrote docs/scripts_cli_test_figure.* on bad input"; fail=1
+  rm -f "$src"/docs/scripts_cli_test_figure.*
+fi
+expect_error exploitability_table_missing "exploit_final.json does not exist" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/empty"
+expect_error table1_game "invalid choice: 'chess'" \
+  "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
+expect_error table1_missing "nash_seen.json does not exist" \
+  "$py" "$src/benchmarks/table1.py" drones "$tmp" 5 "$tmp" "$tmp"
+expect_error plot_run_missing "exploitability.csv does not exist" \
+  "$py" "$src/scripts/plot_run.py" "$tmp/nope"
+expect_error make_pursuer_missing "cannot read $tmp/nope.yaml" \
+  "$py" "$src/scripts/make_pursuer.py" "$tmp/nope.yaml" "$tmp/out.pt"
+[ -e "$tmp/out.pt" ] && { echo "FAIL make_pursuer: wrote $tmp/out.pt on bad input"; fail=1; }
+
+[ "$fail" -eq 0 ] && echo "all script command-line checks passed"
+exit "$fail"
