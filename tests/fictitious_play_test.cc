@@ -253,20 +253,52 @@ TEST(FictitiousPlay, AveragingRules) {
   EXPECT_EQ(to_string(AveragingRule::kRestrictedNash), "nash");
 }
 
+// A run stopped after 12 iterations and continued from its state reaches the same curve
+// and the same averages, under every rule: gwfp's step alpha_k = 2/(k+2) and the nash
+// rule's restricted game both depend on k, so an off-by-one on resume would show.
 TEST(FictitiousPlay, ResumingFromAStateContinuesTheSameCurve) {
   const Eigen::MatrixXd rps = rock_paper_scissors();
-  MatrixGame full(rps);
-  FspOptions options;
-  options.iterations = 30;
-  const FspState whole = run_fictitious_play(full, options, FspState{});
-  MatrixGame split(rps);
-  options.iterations = 12;
-  FspState half = run_fictitious_play(split, options, FspState{});
-  options.iterations = 30;
-  const FspState rest = run_fictitious_play(split, options, half);
-  ASSERT_EQ(rest.history.size(), 30u);
-  for (size_t k = 0; k < 30; ++k) {
-    EXPECT_DOUBLE_EQ(rest.history[k].exploitability, whole.history[k].exploitability) << k;
+  for (const AveragingRule rule : {AveragingRule::kUniform, AveragingRule::kGeneralizedWeakened,
+                                   AveragingRule::kRestrictedNash}) {
+    SCOPED_TRACE(to_string(rule));
+    MatrixGame full(rps);
+    FspOptions options;
+    options.iterations = 30;
+    options.averaging = rule;
+    const FspState whole = run_fictitious_play(full, options, FspState{});
+    MatrixGame split(rps);
+    options.iterations = 12;
+    FspState half = run_fictitious_play(split, options, FspState{});
+    options.iterations = 30;
+    const FspState rest = run_fictitious_play(split, options, half);
+    ASSERT_EQ(rest.history.size(), 30u);
+    for (size_t k = 0; k < 30; ++k) {
+      EXPECT_DOUBLE_EQ(rest.history[k].exploitability, whole.history[k].exploitability) << k;
+      EXPECT_EQ(rest.history[k].ego_average, whole.history[k].ego_average) << k;
+    }
+    EXPECT_EQ(rest.ego_weights, whole.ego_weights);
+    EXPECT_EQ(rest.opp_weights, whole.opp_weights);
+  }
+}
+
+// With exact BRs, the logged E_k is the true exploitability of the averages that
+// iteration k measured (IterationSummary::ego_average, opp_average), computed here
+// independently as max_row (A y) - min_col (x^T A), under every rule.
+TEST(FictitiousPlay, LoggedExploitabilityIsThatOfTheLoggedAverages) {
+  for (const AveragingRule rule : {AveragingRule::kUniform, AveragingRule::kGeneralizedWeakened,
+                                   AveragingRule::kRestrictedNash}) {
+    SCOPED_TRACE(to_string(rule));
+    MatrixGame game(rock_paper_scissors());
+    const FspState state = play(game, 25, rule);
+    for (size_t k = 0; k < state.history.size(); ++k) {
+      const IterationSummary& s = state.history[k];
+      ASSERT_EQ(s.ego_average.size(), k + 1);
+      const std::vector<int> ego(game.ego().begin(), game.ego().begin() + k + 1);
+      const std::vector<int> opp(game.opp().begin(), game.opp().begin() + k + 1);
+      const Eigen::VectorXd x = MatrixGame::mixed(s.ego_average, ego, 3);
+      const Eigen::VectorXd y = MatrixGame::mixed(s.opp_average, opp, 3);
+      EXPECT_NEAR(s.exploitability, game.exploitability(x, y), 1e-12) << k;
+    }
   }
 }
 

@@ -26,8 +26,10 @@
 #include "stlgame/fused.h"
 #include "stlgame/threads.h"
 #include "tests/test_config.h"
+#include "policies/actor.h"
 #include "trainers/best_response.h"
 #include "trainers/rollout.h"
+#include "trainers/stl_fsp.h"
 
 namespace stlgame {
 namespace {
@@ -129,6 +131,52 @@ TEST(Scenario, VehicleSpecMatchesHandWrittenEvaluation) {
   const double expected = std::min({reach1, reach2, avoid, dist});
   const auto rho = stl::robustness(s.spec, s.game->signals(ego, opp)).rho.item<double>();
   EXPECT_NEAR(rho, expected, 1e-12);
+}
+
+// The drones spec reads positions, s[3:6] (the authors' code read the velocities,
+// ../shared/reference/SCENARIOS.md): velocities of 7 everywhere would change every term.
+TEST(Scenario, DroneSpecMatchesHandWrittenEvaluation) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/drones.yaml");
+  ASSERT_EQ(s.horizon, 50);
+  const int64_t T = 50;
+  auto ego = torch::full({1, T, 6}, 7.0, torch::kDouble);
+  auto opp = torch::full({1, T, 6}, 7.0, torch::kDouble);
+  double e[T][3], o[T][3];
+  for (int t = 0; t < T; ++t) {
+    // From (-1, -1, 1.4) past the unsafe column towards the goal, descending at the end.
+    const double u = t / (T - 1.0);
+    e[t][0] = -1.0 + 3.0 * u + 0.2 * std::sin(0.3 * t);
+    e[t][1] = -1.0 + 3.0 * u;
+    e[t][2] = 1.4 - 1.2 * u * u;
+    o[t][0] = 0.5 * std::cos(0.15 * t);
+    o[t][1] = 0.5 * std::sin(0.15 * t);
+    o[t][2] = 1.0 + 0.1 * t / T;
+    for (int i = 0; i < 3; ++i) ego[0][t][3 + i] = e[t][i], opp[0][t][3 + i] = o[t][i];
+  }
+  auto box = [](const double* p, std::array<double, 3> lo, std::array<double, 3> hi) {
+    double m = 1e9;
+    for (int i = 0; i < 3; ++i) m = std::min({m, p[i] - lo[i], hi[i] - p[i]});
+    return m;
+  };
+  double reach = -1e9, safe = 1e9, zone1 = 1e9, zone2 = 1e9;
+  for (int t = 0; t < T; ++t) {
+    const double* p = e[t];
+    reach = std::max(reach, box(p, {1.5, 1.5, 0.0}, {2.5, 2.5, 0.5}));
+    const double d2 = std::pow(p[0] - o[t][0], 2) + std::pow(p[1] - o[t][1], 2) +
+                      std::pow(p[2] - o[t][2], 2);
+    safe = std::min(safe, std::min(-box(p, {0.0, 0.0, 0.0}, {1.0, 1.0, 2.0}), d2 - 0.04));
+    // a -> b is max(-a, b); the zones constrain x only, so their boxes are intervals.
+    zone1 = std::min(zone1, std::max(-std::min(p[0] + 1.0, 1.0 - p[0]),
+                                     std::min(p[2] - 1.0, 5.0 - p[2])));
+    zone2 = std::min(zone2, std::max(-std::min(p[0] - 1.0, 3.0 - p[0]),
+                                     std::min(p[2] - 0.0, 3.0 - p[2])));
+  }
+  const double expected = std::min({reach, safe, zone1, zone2});
+  const auto rho = stl::robustness(s.spec, s.game->signals(ego, opp)).rho.item<double>();
+  EXPECT_NEAR(rho, expected, 1e-12);
+  // The terms are not all alike, so a mixed-up term would show.
+  EXPECT_GT(std::abs(reach - safe), 0.05);
 }
 
 TEST(Scenario, BadConfigsNameTheField) {
@@ -242,6 +290,89 @@ TEST(Rollout, EveryRowLayoutGivesTheSameRollout) {
   EXPECT_TRUE(torch::allclose(tiles.ego_traj, tile_rows.ego_traj, 1e-12, 1e-12));
   // Different components really act differently.
   EXPECT_FALSE(torch::allclose(blocks.ego_traj[0], blocks.ego_traj[2]));
+}
+
+// The vehicles game with only the spec's distance term: both players decide it (in the
+// full spec a random ego misses its goals by more than any opponent can change).
+envs::Scenario pursuit_scenario() {
+  std::string text = scenario_text("vehicles");
+  text = text.substr(0, text.find("spec: >")) +
+         "spec: always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= 0.04)\n";
+  return envs::parse_scenario(text, "pursuit.yaml");
+}
+
+// An actor that plays a fixed action and records what it observed.
+class RecordingActor final : public policies::Actor {
+ public:
+  explicit RecordingActor(at::Tensor action) : action_(std::move(action)) {}
+  at::Tensor act(const at::Tensor& obs) override {
+    seen.push_back(obs.clone());
+    return action_.expand({obs.size(0), action_.size(0)});
+  }
+  std::vector<at::Tensor> seen;
+
+ private:
+  at::Tensor action_;
+};
+
+// Each player observes [own state, other's state]: the ego [s_ego, s_opp], the opponent
+// [s_opp, s_ego] (policies/actor.h). The first step is one vehicle_step of each player.
+TEST(Rollout, EachPlayerObservesItsOwnStateFirst) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  RecordingActor ego(torch::tensor({0.5, 1.0}, opts)), opp(torch::tensor({-0.25, 2.0}, opts));
+  const auto r =
+      trainers::rollout(s, 1, 1, ego, opp, {stl::Semantics::kHard, 1.0}, opts);
+  ASSERT_EQ(ego.seen.size(), 49u);
+  ASSERT_EQ(opp.seen.size(), 49u);
+  EXPECT_EQ(r.simulated_steps, 49);
+  EXPECT_EQ(r.ego_actions.size(1), 49);
+  // configs/vehicles.yaml, pair 1: ego at (-0.5, -1), opponent at the origin, at rest.
+  const auto ego0 = torch::tensor({{-0.5, -1.0, 0.0, 0.0, 0.0}}, opts);
+  const auto opp0 = torch::zeros({1, 5}, opts);
+  EXPECT_TRUE(torch::equal(ego.seen[0], torch::cat({ego0, opp0}, 1)));
+  EXPECT_TRUE(torch::equal(opp.seen[0], torch::cat({opp0, ego0}, 1)));
+  const auto ego1 = envs::vehicle_step(ego0, torch::tensor({{0.5, 1.0}}, opts), kCar, 0.1);
+  const auto opp1 = envs::vehicle_step(opp0, torch::tensor({{-0.25, 2.0}}, opts), kCar, 0.1);
+  EXPECT_TRUE(torch::allclose(r.ego_traj[0][1], ego1[0], 1e-15, 1e-15));
+  EXPECT_TRUE(torch::allclose(r.opp_traj[0][1], opp1[0], 1e-15, 1e-15));
+  EXPECT_TRUE(torch::allclose(ego.seen[1], torch::cat({ego1, opp1}, 1), 1e-15, 1e-15));
+  EXPECT_TRUE(torch::allclose(opp.seen[1], torch::cat({opp1, ego1}, 1), 1e-15, 1e-15));
+}
+
+// population_payoffs is row-major [ego x opp] (the orientation the 'nash' rule solves):
+// entry (i, j) is the robustness of ego i against opponent j, and a weighted sum of the
+// entries is the expected robustness of the two mixtures.
+TEST(Rollout, PopulationPayoffsAreEgoRowsByOpponentColumns) {
+  const envs::Scenario s = pursuit_scenario();
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  at::Generator gen = at::detail::createCPUGenerator(17);
+  const policies::LstmShape shape{10, 2, 6};
+  std::vector<policies::LstmStack> ego, opp;
+  for (int i = 0; i < 2; ++i) ego.push_back(policies::LstmStack::random(1, shape, gen, opts));
+  for (int j = 0; j < 3; ++j) opp.push_back(policies::LstmStack::random(1, shape, gen, opts));
+  for (auto* v : {&ego, &opp})
+    for (auto& st : *v)
+      for (auto& p : st.parameters()) p.mul_(3.0);
+  const std::vector<double> p = trainers::population_payoffs(s, 2, ego, opp, opts);
+  ASSERT_EQ(p.size(), 6u);
+  for (size_t i = 0; i < 2; ++i) {
+    for (size_t j = 0; j < 3; ++j) {
+      const double rho =
+          trainers::expected_robustness(s, 2, {ego[i], {1.0}}, {opp[j], {1.0}}, opts);
+      EXPECT_NEAR(p[i * 3 + j], rho, 1e-12) << i << "," << j;
+    }
+  }
+  EXPECT_GT(std::abs(p[1] - p[3]), 1e-6);  // a transposed read would not go unnoticed
+  const std::vector<double> we{0.3, 0.7}, wo{0.5, 0.0, 0.5};
+  double sum = 0;
+  for (size_t i = 0; i < 2; ++i)
+    for (size_t j = 0; j < 3; ++j) sum += we[i] * wo[j] * p[i * 3 + j];
+  const auto ego_mix = trainers::played_mixture(ego, we);
+  const auto opp_mix = trainers::played_mixture(opp, wo);
+  EXPECT_EQ(opp_mix.stack.count(), 2);  // the zero-weight opponent is left out
+  EXPECT_NEAR(trainers::expected_robustness(s, 2, ego_mix, opp_mix, opts), sum, 1e-12);
 }
 
 // The fused CPU kernels (stlgame/fused.h) against the tensor ops they replace: values and
@@ -438,6 +569,59 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   // The value is the exact expectation of the returned policy.
   policies::MixturePolicy ego{br.policy, {1.0}};
   EXPECT_NEAR(trainers::expected_robustness(s, 1, ego, opp, torch::kFloat), br.value, 1e-5);
+}
+
+// The opponent's BR minimises rho: its value is E[-rho] of the returned policy against the
+// ego mixture, with the players in their own rollout slots.
+TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {
+  const envs::Scenario s = pursuit_scenario();
+  at::Generator gen = at::detail::createCPUGenerator(2);
+  const policies::LstmShape shape{10, 2, 32};
+  policies::MixturePolicy ego{policies::LstmStack::random(2, shape, gen, torch::kFloat),
+                              {0.25, 0.75}};
+  trainers::GradientBrOptions options;
+  options.epochs = 60;
+  options.restarts = 1;
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.init = 1;
+  req.role = trainers::Role::kOpp;
+  req.opponent = &ego;
+  req.seed = 4;
+  const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
+  ASSERT_EQ(br.curve.size(), 61u);
+  EXPECT_GT(br.value, br.curve.front() + 0.05);
+  const double rho =
+      trainers::expected_robustness(s, 1, ego, {br.policy, {1.0}}, torch::kFloat);
+  EXPECT_NEAR(rho, -br.value, 1e-5);
+}
+
+// With warm_start, restart 0 starts from the given policy: with 0 epochs the BR is that
+// policy, and its value is the policy's expected robustness.
+TEST(GradientBestResponse, WarmStartBeginsAtTheGivenPolicy) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(6);
+  const policies::LstmShape shape{10, 2, 32};
+  policies::MixturePolicy opp{policies::LstmStack::random(2, shape, gen, torch::kFloat),
+                              {0.5, 0.5}};
+  const policies::LstmStack warm = policies::LstmStack::random(1, shape, gen, torch::kFloat);
+  trainers::GradientBrOptions options;
+  options.epochs = 0;
+  options.restarts = 1;
+  options.warm_start = true;
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.init = 1;
+  req.opponent = &opp;
+  req.warm_start = warm;
+  const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_TRUE(torch::equal(br.policy.parameters()[i], warm.parameters()[i])) << i;
+  }
+  ASSERT_EQ(br.curve.size(), 1u);
+  EXPECT_NEAR(br.curve[0], trainers::expected_robustness(s, 1, {warm, {1.0}}, opp, torch::kFloat),
+              1e-6);
 }
 
 // A spec whose robustness is NaN (sqrt of a negative margin) stops training with a

@@ -152,7 +152,12 @@ TEST(FuzzRegression, CsvReaderRefusesHostileBytes) {
 // the measured gap is in docs/reliability.md.
 constexpr double kTolerance = 1e-3;
 
-trainers::IterationSummary one_iteration(const envs::Scenario& scenario, at::ScalarType dtype) {
+struct OneIteration {
+  trainers::IterationSummary summary;
+  std::vector<double> ego_curve, opp_curve;  // the two BRs' best value per epoch
+};
+
+OneIteration one_iteration(const envs::Scenario& scenario, at::ScalarType dtype) {
   trainers::GradientBrOptions br;
   br.epochs = 8;
   br.lr = 1e-2;
@@ -163,14 +168,17 @@ trainers::IterationSummary one_iteration(const envs::Scenario& scenario, at::Sca
   trainers::StlFspProblem problem(scenario, oracle, {0, 5, false, br.hidden, dtype}, "");
   const trainers::FspState state = trainers::run_fictitious_play(
       problem, {1, trainers::parse_averaging_rule("uniform")}, trainers::FspState{});
-  return state.history.back();
+  return {state.history.back(), problem.last_best_response(trainers::Role::kEgo).curve,
+          problem.last_best_response(trainers::Role::kOpp).curve};
 }
 
 TEST(Numerics, Float32AndFloat64AgreeOnAShortFspIteration) {
   const envs::Scenario scenario =
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
-  const trainers::IterationSummary f32 = one_iteration(scenario, at::kFloat);
-  const trainers::IterationSummary f64 = one_iteration(scenario, at::kDouble);
+  const OneIteration run32 = one_iteration(scenario, at::kFloat);
+  const OneIteration run64 = one_iteration(scenario, at::kDouble);
+  const trainers::IterationSummary& f32 = run32.summary;
+  const trainers::IterationSummary& f64 = run64.summary;
   const std::pair<const char*, std::pair<double, double>> values[] = {
       {"exploitability", {f32.exploitability, f64.exploitability}},
       {"gain_ego", {f32.gain_ego, f64.gain_ego}},
@@ -185,8 +193,19 @@ TEST(Numerics, Float32AndFloat64AgreeOnAShortFspIteration) {
     EXPECT_NEAR(v.first, v.second, kTolerance) << name;
     worst = std::max(worst, std::abs(v.first - v.second));
   }
-  // Training moved the policies: the check compares trained BRs, not just initial ones.
-  EXPECT_NE(f64.br_ego_value, f64.average_value);
+  // Training moved the ego's policy (its best value after 8 epochs beats the initial one),
+  // so the check compares a trained BR; and the per-epoch curves agree, not just the ends.
+  // (The opponent's curve is flat: against a random ego, the ego's own missed goals
+  // decide rho, whatever the opponent does.)
+  for (const auto* run : {&run32, &run64}) {
+    ASSERT_EQ(run->ego_curve.size(), 9u);
+    ASSERT_EQ(run->opp_curve.size(), 9u);
+    EXPECT_GT(run->ego_curve.back(), run->ego_curve.front() + 0.01);
+  }
+  for (size_t e = 0; e < 9; ++e) {
+    EXPECT_NEAR(run32.ego_curve[e], run64.ego_curve[e], kTolerance) << "ego epoch " << e;
+    EXPECT_NEAR(run32.opp_curve[e], run64.opp_curve[e], kTolerance) << "opp epoch " << e;
+  }
   std::printf("[numerics] max |float32 - float64| over the logged values: %.3g\n", worst);
 }
 

@@ -11,6 +11,8 @@
 
 #include "envs/scenario.h"
 #include "policies/lstm_policy.h"
+#include "tests/test_config.h"
+#include "trainers/best_response.h"
 #include "trainers/rollout.h"
 
 namespace stlgame {
@@ -90,10 +92,19 @@ TEST(Ppo, SquashedGaussianLogProbIsTheActionDensity) {
   }
   EXPECT_NEAR(policies::squashed_gaussian_log_prob(u, mu, log_std, half).item<double>(), expected,
               1e-12);
-  // Far in the tail, where 1 - tanh(u)^2 underflows, it stays finite.
+  // Far in the tail, where 1 - tanh(u)^2 underflows in floating point, the Jacobian term
+  // is its asymptote log(1 - tanh^2 u) = log 4 - 2|u| (exact to e^-80 at |u| = 40), not a
+  // clamped or infinite value.
   const auto far = torch::tensor({{40.0, -40.0}}, torch::kDouble);
-  EXPECT_TRUE(
-      std::isfinite(policies::squashed_gaussian_log_prob(far, mu, log_std, half).item<double>()));
+  double far_expected = 0;
+  for (int i = 0; i < 2; ++i) {
+    const double x = far[0][i].item<double>(), m = mu[0][i].item<double>();
+    const double ls = log_std[i].item<double>(), s = std::exp(ls), h = half[i].item<double>();
+    const double log_gauss = -0.5 * (x - m) * (x - m) / (s * s) - ls - 0.5 * std::log(2 * M_PI);
+    far_expected += log_gauss - std::log(h) - (std::log(4.0) - 2 * std::abs(x));
+  }
+  const double far_got = policies::squashed_gaussian_log_prob(far, mu, log_std, half).item<double>();
+  EXPECT_NEAR(far_got, far_expected, 1e-9 * std::abs(far_expected));
 }
 
 envs::Scenario reach_scenario() {
@@ -147,6 +158,26 @@ TEST(Ppo, SamplingEpisodeMatchesTheUpdatesRerun) {
   EXPECT_EQ(trainee.samples().size(1), 19);
 }
 
+// The sampler draws u ~ N(mu, exp(log_std)): with a zero mean head (actor gain 0) and
+// log_std -0.5, 200 episodes x 19 steps x 3 actions have mean 0 and std exp(-0.5) = 0.607.
+TEST(Ppo, SamplerHasTheGaussiansMeanAndSpread) {
+  const envs::Scenario s = reach_scenario();
+  const auto opt = torch::TensorOptions().dtype(torch::kDouble);
+  at::Generator gen = at::detail::createCPUGenerator(5);
+  const policies::GaussianLstmPolicy policy =
+      policies::GaussianLstmPolicy::orthogonal({12, 3, 16}, gen, opt, 1.0, 0.0, 1.0, -0.5);
+  const trainers::ActionSpace space = trainers::action_space(s, opt);
+  const policies::LstmStack opp = still_opponent(s).stack.to(opt);
+  policies::GaussianLstmEpisode trainee(policy, 200, space.low, space.high, space.obs_scale, gen);
+  policies::LstmEpisode still(opp, torch::Tensor(), false, 200, space.low, space.high,
+                              space.obs_scale);
+  trainers::rollout(s, 0, 200, trainee, still, {stl::Semantics::kHard, 1.0}, opt);
+  const at::Tensor u = trainee.samples();
+  ASSERT_EQ(u.numel(), 200 * 19 * 3);
+  EXPECT_NEAR(u.mean().item<double>(), 0.0, 0.02);
+  EXPECT_NEAR(u.std().item<double>(), std::exp(-0.5), 0.02);
+}
+
 TEST(Ppo, OrthogonalInitHasOrthonormalColumnsTimesGain) {
   at::Generator gen = at::detail::createCPUGenerator(1);
   const auto opt = torch::TensorOptions().dtype(torch::kDouble);
@@ -156,6 +187,30 @@ TEST(Ppo, OrthogonalInitHasOrthonormalColumnsTimesGain) {
   const auto head = p.lstm.head_w[0];  // [3, 16]: rows orthonormal
   EXPECT_LT((head.mm(head.t()) - 1e-4 * torch::eye(3, opt)).abs().max().item<double>(), 1e-12);
   EXPECT_EQ(p.lstm.b.abs().sum().item<double>(), 0.0);
+}
+
+// As the opponent, PPO minimises rho: the BR's value is E[-rho] of the returned
+// (deterministic) policy against the ego mixture, with the players in their own slots.
+TEST(Ppo, OpponentRoleValueIsMinusTheEgoRobustness) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(8);
+  const policies::MixturePolicy ego{
+      policies::LstmStack::random(2, {10, 2, 16}, gen, torch::kFloat), {0.4, 0.6}};
+  PpoOptions o;
+  o.hidden = 16;
+  o.episodes_per_update = 8;
+  o.total_episodes = 2 * 8 * 4;
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.init = 1;
+  req.role = trainers::Role::kOpp;
+  req.opponent = &ego;
+  req.seed = 3;
+  const trainers::BestResponse br = trainers::PpoBestResponse(o).train(req);
+  const double rho = trainers::expected_robustness(s, 1, ego, {br.policy, {1.0}}, torch::kFloat);
+  EXPECT_NEAR(br.value, -rho, 1e-5);
+  EXPECT_GE(br.value, br.curve.front());  // the kept checkpoint is the best one evaluated
 }
 
 TEST(Ppo, LearnsToReachFromTheTerminalRewardAlone) {

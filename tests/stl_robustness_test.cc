@@ -49,6 +49,9 @@ TEST(Robustness, OracleCasesAgreeUnderHardSemantics) {
     for (size_t t = 0; t < expected.size(); ++t) {
       const double got = r.trace[0][t].item<double>();
       if (expected[t].is_null()) {
+        // null is either infinity in the file; the sign convention (empty windows: -inf
+        // for eventually/until, +inf for always) is checked exactly, for every operator
+        // nesting, by RandomFormulasMatchBruteForceReference.
         EXPECT_TRUE(std::isinf(got)) << "t=" << t << " got " << got;
       } else {
         EXPECT_NEAR(got, expected[t].get<double>(), 1e-6) << "t=" << t;
@@ -204,16 +207,43 @@ TEST(Robustness, LseConvergesToHardAtHighTemperature) {
   }
 }
 
-TEST(Robustness, LseIsFiniteAtTemperature1000OnValuesOfSize100) {
+// LSE values by hand (docs/stl.md): max_k(x) = log(sum exp(k x)) / k, min_k = -max_k(-x),
+// for the temporal operators and the boolean ones, at training-like temperatures where the
+// smoothing error is large (a log-mean-exp, or a hard and/or, would be off by > 0.05).
+TEST(Robustness, LseValuesByHand) {
+  const at::Tensor x = torch::tensor({0.1, 0.2, 0.3}, torch::kDouble).view({1, -1});
+  const at::Tensor zero = torch::zeros({1, 3}, torch::kDouble);
+  const Expr s = signal("x"), z = signal("y");
+  auto rho = [&](const Formula& f, double k, const at::Tensor& xv) {
+    return robustness(f, {{"x", xv}, {"y", zero}}, {Semantics::kLse, k}).rho.item<double>();
+  };
+  // (1/2) log(e^0.2 + e^0.4 + e^0.6), and its min counterpart.
+  EXPECT_NEAR(rho(eventually(s >= 0, {0, 2}), 2.0, x), 0.7559507163121002, 1e-12);
+  EXPECT_NEAR(rho(always(s >= 0, {0, 2}), 2.0, x), -0.35595071631210023, 1e-12);
+  // and/or of two zeros: -+ log(2) / k.
+  EXPECT_NEAR(rho((s >= 0) && (z >= 0), 10.0, zero), -std::log(2.0) / 10, 1e-12);
+  EXPECT_NEAR(rho((s >= 0) || (z >= 0), 10.0, zero), std::log(2.0) / 10, 1e-12);
+}
+
+// At temperature 1000 on values of size 100 LSE stays finite, and since every gap between
+// the competing values is at least 200/63 = 3.17, it equals the hard value: the until
+// term, x[30] - 90 = -94.7619 (below the always term, x[5] = -84.127). The gradient goes
+// to x[30] alone.
+TEST(Robustness, LseAtTemperature1000OnValuesOfSize100) {
   for (auto dtype : {torch::kFloat, torch::kDouble}) {
     at::Tensor x = torch::linspace(-100, 100, 64, dtype).view({1, -1}).repeat({3, 1});
     x.requires_grad_(true);
     const Formula f = always(eventually(signal("x") >= 0, {0, 5}), {0, 20}) &&
                       until(signal("x") <= 50, signal("x") >= 90, {0, 30});
     const Robustness r = robustness(f, {{"x", x}}, {Semantics::kLse, 1000.0});
-    EXPECT_TRUE(at::isfinite(r.rho).all().item<bool>());
+    const double tol = dtype == torch::kDouble ? 1e-9 : 1e-4;
+    const double expected = -100.0 + 30 * 200.0 / 63 - 90;
+    for (int64_t b = 0; b < 3; ++b) EXPECT_NEAR(r.rho[b].item<double>(), expected, tol) << b;
     r.rho.sum().backward();
-    EXPECT_TRUE(at::isfinite(x.grad()).all().item<bool>());
+    const at::Tensor g = x.grad().to(torch::kDouble);
+    at::Tensor one_hot = torch::zeros({3, 64}, torch::kDouble);
+    one_hot.select(1, 30).fill_(1.0);
+    EXPECT_LT((g - one_hot).abs().max().item<double>(), tol);
   }
 }
 
