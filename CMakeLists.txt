@@ -106,8 +106,17 @@ target_include_directories(stlgame_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stlgame_core PUBLIC ${STLGAME_DEPS})
 stlgame_use_pch(stlgame_core)
 
+# The commit a binary was built from, for the run folders it writes (cmake/build_info.cmake).
+set(STLGAME_BUILD_INFO ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc)
+add_custom_target(stlgame_build_info
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR} -DOUT=${STLGAME_BUILD_INFO}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/build_info.cmake
+  BYPRODUCTS ${STLGAME_BUILD_INFO}
+  COMMENT "build_info.cc: git describe")
 add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc apps/fsp_config.cc
-  apps/run_folder.cc apps/cmd_export.cc apps/cmd_eval.cc)
+  apps/run_folder.cc apps/cmd_export.cc apps/cmd_eval.cc ${STLGAME_BUILD_INFO})
+add_dependencies(stlgame stlgame_build_info)
+set_source_files_properties(${STLGAME_BUILD_INFO} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 target_link_libraries(stlgame PRIVATE stlgame_trainers CLI11::CLI11)
 target_compile_definitions(stlgame PRIVATE STLGAME_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 stlgame_use_pch(stlgame)

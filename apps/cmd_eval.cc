@@ -40,6 +40,7 @@ struct PolicySource {
   std::string text, description;
   std::optional<policies::MixturePolicy> mixture;  // in the evaluation dtype
   std::shared_ptr<const policies::TorchScriptPolicy> file;
+  std::optional<int64_t> run_init;  // DIR:... forms: the initial pair the run trained on
 
   int64_t components() const { return mixture ? mixture->stack.count() : file->num_policies(); }
 
@@ -104,6 +105,7 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
       const RunSelection sel = parse_run_selection(tail, flag);
       src.mixture = select_policy(run, role, sel, options, flag);
       src.description = describe(run, role, sel);
+      src.run_init = run.init;
       return src;
     }
   }
@@ -148,6 +150,7 @@ nlohmann::json to_json(const Stats& s) {
 struct EvalArgs {
   std::string scenario;
   int64_t init = 0;
+  bool init_given = false;  // otherwise the ego's run's initial pair, if it is a run
   std::string ego;
   std::vector<std::string> opp;
   int64_t episodes = 150;
@@ -200,20 +203,44 @@ void write_trajectories(const std::string& path, const envs::Scenario& scenario,
   io::write_file_atomic(path, out.str());
 }
 
-void run_eval(const EvalArgs& args) {
+void run_eval(EvalArgs args) {
   if (args.episodes < 1) throw UserError("--episodes must be >= 1");
   if (!(args.opp_noise >= 0) || !std::isfinite(args.opp_noise)) {
     throw UserError("--opp-noise must be >= 0");
   }
   if (args.plot_samples < 0) throw UserError("--plot-samples must be >= 0");
   if (args.opp.empty()) throw UserError("--opp is required");
+  if (args.episodes < static_cast<int64_t>(args.opp.size())) {
+    throw UserError("--episodes " + std::to_string(args.episodes) + " is fewer than the " +
+                    std::to_string(args.opp.size()) +
+                    " opponents: each --opp needs at least one episode");
+  }
+  if ((!args.plot.empty() || !args.trajectories.empty()) && args.plot_samples == 0) {
+    throw UserError("--plot-samples 0 leaves nothing for --plot or --trajectories");
+  }
+  if (!args.out.empty()) check_writable(args.out, "--out");
+  if (!args.trajectories.empty()) check_writable(args.trajectories, "--trajectories");
+  if (!args.plot.empty()) check_writable(args.plot, "--plot");
   const envs::Scenario scenario = envs::load_scenario(args.scenario);
   const auto options = at::TensorOptions().dtype(at::kDouble);
-  scenario.initial_states(args.init, 1, options);  // range check
+  if (args.init_given) scenario.initial_states(args.init, 1, options);  // range check
   const PolicySource ego = load_source(args.ego, Role::kEgo, scenario, options, "--ego");
   std::vector<PolicySource> opps;
   for (const auto& text : args.opp) {
     opps.push_back(load_source(text, Role::kOpp, scenario, options, "--opp"));
+  }
+  // Without --init a run's policies play from the initial pair they were trained on; with
+  // it, a pair other than that one is allowed (a generalisation test) but said.
+  if (!args.init_given && ego.run_init) args.init = *ego.run_init;
+  scenario.initial_states(args.init, 1, options);  // range check
+  std::vector<const PolicySource*> sources{&ego};
+  for (const PolicySource& o : opps) sources.push_back(&o);
+  for (const PolicySource* src : sources) {
+    if (src->run_init && *src->run_init != args.init) {
+      std::fprintf(stderr, "note: %s was trained on initial pair %lld; evaluating on pair %lld\n",
+                   src->text.c_str(), static_cast<long long>(*src->run_init),
+                   static_cast<long long>(args.init));
+    }
   }
 
   const auto start = std::chrono::steady_clock::now();
@@ -325,7 +352,9 @@ void register_eval_command(CLI::App& app) {
       "eval", "play an ego policy against opponents: robustness and satisfaction rate");
   cmd->add_option("--scenario", args->scenario, "scenario file, e.g. configs/vehicles.yaml")
       ->required();
-  cmd->add_option("--init", args->init, "initial-condition pair (0-based)")->capture_default_str();
+  CLI::Option* init = cmd->add_option(
+      "--init", args->init,
+      "initial-condition pair (0-based; default: the pair the --ego run trained on, else 0)");
   cmd->add_option("--ego", args->ego,
                   "DIR:avg | DIR:avg=K | DIR:br=K | DIR:brs=I-J | a TorchScript policy file")
       ->required();
@@ -347,7 +376,10 @@ void register_eval_command(CLI::App& app) {
                   "unless --trajectories is given)");
   cmd->add_option("--plot-samples", args->plot_samples, "episodes in the CSV and the plot")
       ->capture_default_str();
-  cmd->callback([args]() { run_eval(*args); });
+  cmd->callback([args, init]() {
+    args->init_given = init->count() > 0;
+    run_eval(*args);
+  });
 }
 
 }  // namespace stlgame::apps

@@ -8,8 +8,6 @@
 //       policies of a run (e.g. the seen opponents of the Table 1 experiment), written as
 //       TorchScript so that `stlgame eval` plays it like any other policy file.
 #include <ATen/ATen.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <chrono>
@@ -28,21 +26,6 @@ namespace stlgame::apps {
 namespace {
 
 using trainers::Role;
-
-// Refuses an output path that cannot be written, before any work is done.
-void check_writable(const std::string& path, const std::string& flag) {
-  if (path.empty()) throw UserError(flag + " is required");
-  struct stat st {};
-  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
-    throw UserError(flag + " '" + path + "' is a folder, not a file");
-  }
-  const size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
-  if (::access(dir.c_str(), W_OK) != 0) {
-    throw UserError(flag + " '" + path + "': cannot write into folder '" + dir +
-                    "': " + std::strerror(errno));
-  }
-}
 
 struct ExportArgs {
   std::string run, role, out;
@@ -133,9 +116,11 @@ void register_export_command(CLI::App& app) {
   cmd->add_option("--role", args->role, "ego | opp")->required();
   CLI::Option* it =
       cmd->add_option("--iteration", args->iteration,
-                      "the averages of iteration k, components 0..k (default: the final averages)");
+                      "the averages of iteration k, components 0..k (default: the final averages)")
+          ->check(CLI::NonNegativeNumber);
   CLI::Option* br = cmd->add_option(
-      "--br", args->br, "the single policy k instead (policies/ROLE_00k.pt; 0 = initial)");
+      "--br", args->br, "the single policy k instead (policies/ROLE_00k.pt; 0 = initial)")
+      ->check(CLI::NonNegativeNumber);
   it->excludes(br);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
       ->required();

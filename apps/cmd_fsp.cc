@@ -6,12 +6,17 @@
 //   RUN/state.json         mixture weights and the per-iteration log (what --resume reads)
 //   RUN/exploitability.csv one row per iteration
 //   RUN/summary.json       final numbers
-//   RUN/trajectories.csv   sampled trajectories of the current average profile
+//   RUN/trajectories.csv   sampled trajectories of the current average profile (the
+//                          components are population indices: policies/ROLE_NNN.pt)
+//   RUN/training/ROLE_NNN.csv  the training log of each BR (per epoch, or per PPO update)
+//   RUN/exploit_K.json     `stlgame exploit` results (its default --out)
 //   RUN/exploitability.png, RUN/trajectories.png
-// Every file is written atomically (temp file + rename), so a kill at any moment leaves
-// each file complete or absent, and --resume continues from the last finished iteration.
+// Every file but the PNGs is written atomically (temp file + rename), so a kill at any
+// moment leaves each file complete or absent, and --resume continues from the last
+// finished iteration. The PNGs are redrawn from the CSVs at the end of a session.
 #include <ATen/ATen.h>
 #include <sys/stat.h>
+#include <torch/version.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -30,6 +35,7 @@
 #include "envs/scenario.h"
 #include "stlgame/error.h"
 #include "stlgame/io/files.h"
+#include "stlgame/threads.h"
 #include "trainers/best_response.h"
 #include "trainers/ppo.h"
 #include "trainers/rollout.h"
@@ -132,11 +138,23 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const auto ego_acc = ego_traj.accessor<double, 3>(), opp_acc = opp_traj.accessor<double, 3>();
   const auto rho_acc = rho.accessor<double, 1>();
   const auto ego_comp = ego_rows.accessor<int64_t, 1>(), opp_comp = opp_rows.accessor<int64_t, 1>();
+  // The mixtures hold only the components of non-zero weight; the CSV names the population
+  // index (policies/ROLE_NNN.pt) of the component a sample played.
+  auto population_index = [](const std::vector<double>& weights) {
+    std::vector<int64_t> index;
+    for (size_t i = 0; i < weights.size(); ++i) {
+      if (weights[i] > 0) index.push_back(static_cast<int64_t>(i));
+    }
+    return index;
+  };
+  const std::vector<int64_t> ego_index = population_index(state.ego_weights);
+  const std::vector<int64_t> opp_index = population_index(state.opp_weights);
   for (int64_t b = 0; b < n; ++b) {
     for (int64_t t = 0; t < scenario.horizon; ++t) {
       for (int p = 0; p < 2; ++p) {
         const auto& traj = p == 0 ? ego_acc : opp_acc;
-        out << b << "," << ego_comp[b] << "," << opp_comp[b] << "," << rho_acc[b] << "," << t << ","
+        out << b << "," << ego_index[static_cast<size_t>(ego_comp[b])] << ","
+            << opp_index[static_cast<size_t>(opp_comp[b])] << "," << rho_acc[b] << "," << t << ","
             << (p == 0 ? "ego" : "opp");
         for (int64_t i : pos) out << "," << traj[b][t][i];
         out << "\n";
@@ -166,7 +184,34 @@ void write_summary(const std::string& dir, const FspConfig& config, const traine
   }
   j["ego_weights"] = state.ego_weights;
   j["opp_weights"] = state.opp_weights;
+  // What else decides the numbers (docs/fsp.md, "Reproducing a run"): the binary and the
+  // thread count of this session.
+  j["build"] = {{"git", build_git_describe()},
+                {"libtorch", std::to_string(TORCH_VERSION_MAJOR) + "." +
+                                 std::to_string(TORCH_VERSION_MINOR) + "." +
+                                 std::to_string(TORCH_VERSION_PATCH)},
+                {"threads", compute_threads()}};
   io::write_file_atomic(dir + "/summary.json", j.dump(1) + "\n");
+}
+
+// The thread count changes the floating-point reduction order, so a resumed run matches an
+// unbroken one only with the thread count it ran with (docs/fsp.md); summary.json of the
+// last session records it.
+void warn_if_threads_differ(const std::string& dir) {
+  if (!path_exists(dir + "/summary.json")) return;
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(io::read_text_file(dir + "/summary.json"));
+  } catch (const std::exception&) {
+    return;  // summary.json is informational; state.json and config.yaml decide the run
+  }
+  const auto threads = j.find("build") != j.end() ? j["build"].value("threads", 0) : 0;
+  if (threads > 0 && threads != compute_threads()) {
+    std::fprintf(stderr,
+                 "[fsp] warning: the run's last session used %d threads, this one %d; the "
+                 "curve may differ in the last digits from an unbroken run (--threads %d)\n",
+                 threads, compute_threads(), threads);
+  }
 }
 
 void make_plots(const std::string& dir) {
@@ -181,7 +226,8 @@ void make_plots(const std::string& dir) {
 // Progress: a live line on a terminal, plain log lines otherwise.
 class Progress {
  public:
-  explicit Progress(int iterations) : iterations_(iterations) {
+  // `tag` starts every line: "fsp", or "exploit" for the check's BRs.
+  Progress(int iterations, const char* tag) : iterations_(iterations), tag_(tag) {
     live_ = ::isatty(STDERR_FILENO) != 0;
     start_ = std::chrono::steady_clock::now();
   }
@@ -195,13 +241,13 @@ class Progress {
     slot = p;
     if (live_) {
       std::fprintf(stderr,
-                   "\r[fsp] iteration %d/%d  BR ego step %d/%d best %.4f  BR opp step "
+                   "\r[%s] iteration %d/%d  BR ego step %d/%d best %.4f  BR opp step "
                    "%d/%d best %.4f   ",
-                   iteration_ + 1, iterations_, ego_.epoch, ego_.epochs, ego_.best_value,
+                   tag_, iteration_ + 1, iterations_, ego_.epoch, ego_.epochs, ego_.best_value,
                    opp_.epoch, opp_.epochs, opp_.best_value);
     } else if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
-      std::fprintf(stderr, "[fsp] iteration %d/%d BR %s step %d/%d best %.4f\n", iteration_ + 1,
-                   iterations_, trainers::to_string(p.role).c_str(), p.epoch, p.epochs,
+      std::fprintf(stderr, "[%s] iteration %d/%d BR %s step %d/%d best %.4f\n", tag_,
+                   iteration_ + 1, iterations_, trainers::to_string(p.role).c_str(), p.epoch, p.epochs,
                    p.best_value);
     }
   }
@@ -211,14 +257,15 @@ class Progress {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     const double eta = elapsed / done_this_session * (iterations_ - s.iteration - 1);
     std::fprintf(stderr,
-                 "%s[fsp] iteration %d/%d  exploitability %.4f (gain ego %.4f, opp %.4f)  "
+                 "%s[%s] iteration %d/%d  exploitability %.4f (gain ego %.4f, opp %.4f)  "
                  "U(avg,avg) %.4f  %.1fs  ETA %.0fs\n",
-                 live_ ? "\r" : "", s.iteration + 1, iterations_, s.exploitability, s.gain_ego,
+                 live_ ? "\r" : "", tag_, s.iteration + 1, iterations_, s.exploitability, s.gain_ego,
                  s.gain_opp, s.average_value, s.wall_seconds, eta);
   }
 
  private:
   int iterations_;
+  const char* tag_;
   bool live_ = false;
   int iteration_ = 0;
   trainers::BrProgress ego_, opp_;
@@ -261,7 +308,9 @@ void run_fsp(FspArgs args) {
     const int more = config.iterations;
     config = FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
     check_resume_flags(args, config, dir);
-    if (args.iterations_given) config.iterations = std::max(config.iterations, more);
+    if (args.iterations_given) config.iterations = more;
+  } else {
+    config.check_given_flags_apply(args.given);
   }
   config.validate();
   const envs::Scenario scenario =
@@ -278,6 +327,11 @@ void run_fsp(FspArgs args) {
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
   if (resuming && path_exists(dir + "/state.json")) state = read_state(dir);
+  if (state.next_iteration() > config.iterations) {
+    throw UserError("--iterations " + std::to_string(config.iterations) + ": '" + dir +
+                    "' already has " + std::to_string(state.next_iteration()) +
+                    " finished iterations; --iterations with --resume can only extend a run");
+  }
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);
   // The log follows state.json, the commit point: a kill between the two in the last
@@ -288,7 +342,7 @@ void run_fsp(FspArgs args) {
 
   const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
 
-  Progress progress(config.iterations);
+  Progress progress(config.iterations, "fsp");
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
                                       dtype};
   fsp_options.warm_from_best_member = config.warm_start && config.warm_start_from == "best";
@@ -297,8 +351,15 @@ void run_fsp(FspArgs args) {
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
   if (resuming) {
     problem.load_populations(state.ego_weights.size());
-    std::fprintf(stderr, "[fsp] resuming %s at iteration %d/%d\n", dir.c_str(),
-                 state.next_iteration() + 1, config.iterations);
+    if (state.next_iteration() == config.iterations) {
+      std::fprintf(stderr,
+                   "[fsp] %s has all %d iterations; only the summary and plots are rewritten\n",
+                   dir.c_str(), config.iterations);
+    } else {
+      std::fprintf(stderr, "[fsp] resuming %s at iteration %d/%d\n", dir.c_str(),
+                   state.next_iteration() + 1, config.iterations);
+      warn_if_threads_differ(dir);
+    }
   }
   const auto start = std::chrono::steady_clock::now();
   int done = 0;
@@ -329,7 +390,9 @@ void run_fsp(FspArgs args) {
                 state.history.back().exploitability, state.history.size());
   }
   if (args.plots) {
-    std::printf("plots: %s/exploitability.png %s/trajectories.png\n", dir.c_str(), dir.c_str());
+    std::printf("plots: %s/exploitability.png", dir.c_str());
+    if (config.plot_samples > 0) std::printf(" %s/trajectories.png", dir.c_str());
+    std::printf("\n");
   }
 }
 
@@ -360,6 +423,9 @@ void run_exploit(const ExploitArgs& args) {
                     " finished iterations (0.." + std::to_string(done) + ")");
   }
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
+  const std::string out =
+      args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
+  check_writable(out, "--out");  // before the BRs train, not after
   // the averages of iteration k
   const std::vector<double> ego_weights = run.average_weights(k, Role::kEgo);
   const std::vector<double> opp_weights = run.average_weights(k, Role::kOpp);
@@ -377,7 +443,7 @@ void run_exploit(const ExploitArgs& args) {
   fsp_options.warm_from_best_member = args.from_population;
   trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
-  Progress progress(1);
+  Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
                "[exploit] training fresh BRs (%d restarts from scratch%s x %d epochs) against "
@@ -385,11 +451,9 @@ void run_exploit(const ExploitArgs& args) {
                args.restarts, args.from_population ? " + 1 from the best population member" : "",
                br.epochs, k);
   // Iteration k of the same loop, from the averages it started with, computes exactly the
-  // quantities the run logged (the history entries before k only fix the iteration count);
-  // the averaging update that would follow is not needed.
-  const trainers::FspState start{ego_weights, opp_weights,
-                                 std::vector<trainers::IterationSummary>(k)};
-  const trainers::IterationSummary s = trainers::play_iteration(problem, start, k);
+  // quantities the run logged; the averaging update that would follow is not needed.
+  const trainers::IterationSummary s =
+      trainers::play_iteration(problem, ego_weights, opp_weights, k);
   nlohmann::json j = summary_json(s);
   j["run"] = dir;
   j["restarts"] = args.restarts;  // from scratch
@@ -399,8 +463,6 @@ void run_exploit(const ExploitArgs& args) {
   j["logged_exploitability"] =
       k < done ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
                : nlohmann::json(nullptr);
-  const std::string out =
-      args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   io::write_file_atomic(out, j.dump(1) + "\n");
   std::fprintf(stderr, "\n");
   std::printf("iteration %d: independent exploitability %.4f (gain ego %.4f, opp %.4f)", k,
@@ -417,7 +479,8 @@ void register_exploit_command(CLI::App& app) {
       "exploit", "independent exploitability check: fresh BRs against a run's saved averages");
   cmd->add_option("--run", args->run, "run folder")->required();
   cmd->add_option("--iteration", args->iteration,
-                  "the averages of iteration k (default: the final averages)");
+                  "the averages of iteration k (default: the final averages)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--restarts", args->restarts, "BR initialisations")->capture_default_str();
   cmd->add_option("--epochs", args->epochs, "BR epochs")->capture_default_str();
   cmd->add_option("--seed", args->seed, "seed of the fresh BRs")->capture_default_str();

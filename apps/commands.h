@@ -16,4 +16,8 @@ void register_export_command(CLI::App& app);
 void register_br_command(CLI::App& app);
 void register_eval_command(CLI::App& app);
 
+// `git describe --always --dirty` of the tree the binary was built from ("unknown" outside
+// a git checkout); generated at build time by cmake/build_info.cmake.
+const char* build_git_describe();
+
 }  // namespace stlgame::apps

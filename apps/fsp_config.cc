@@ -86,11 +86,13 @@ std::map<std::string, std::string> FspConfig::fields() const {
 }
 
 FspConfig FspConfig::from_yaml(const std::string& text, const std::string& source) {
-  io::YamlMap m(io::parse_yaml(text, source), "");
-  FspConfig c;
-  visit(c, [&m](const char* key, auto& value) { read_field(m, key, value); });
-  m.finish();
-  return c;
+  return io::naming_source(source, [&] {
+    io::YamlMap m(io::parse_yaml(text, source), "");
+    FspConfig c;
+    visit(c, [&m](const char* key, auto& value) { read_field(m, key, value); });
+    m.finish();
+    return c;
+  });
 }
 
 void FspConfig::validate() const {
@@ -142,6 +144,32 @@ void FspConfig::validate() const {
   if (!positive(ppo_max_grad_norm)) throw UserError("--ppo-max-grad-norm must be > 0");
   if (!non_negative(ppo_target_kl)) throw UserError("--ppo-target-kl must be >= 0");
   if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
+}
+
+void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) const {
+  auto flag = [](std::string key) {
+    for (char& ch : key) {
+      if (ch == '_') ch = '-';
+    }
+    return "--" + key;
+  };
+  for (const std::string& key : given) {
+    const bool ppo_key = key.rfind("ppo_", 0) == 0;
+    const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
+                          key == "warm_start" || key == "warm_start_from";
+    const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
+    if (br == "grad" && ppo_key) {
+      throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");
+    }
+    if (br == "ppo" && grad_key) {
+      throw UserError(flag(key) + " applies to --br grad only; PPO reads the --ppo-* settings" +
+                      (key == "lr" ? std::string(" (--ppo-lr)") : std::string()));
+    }
+    if (br == "ppo" && budget_key && ppo_episodes > 0) {
+      throw UserError(flag(key) + " sets the PPO budget only when --ppo-episodes is 0; "
+                      "--ppo-episodes " + std::to_string(ppo_episodes) + " fixes it");
+    }
+  }
 }
 
 }  // namespace stlgame::apps

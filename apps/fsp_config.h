@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <vector>
 
 namespace stlgame::apps {
 
@@ -56,6 +57,11 @@ struct FspConfig {
   static FspConfig from_yaml(const std::string& text, const std::string& source);
   // Refuses bad settings before any work starts; each message names the flag.
   void validate() const;
+  // Refuses a key set on the command line (`given`, config.yaml spelling) that this run's
+  // trainer never reads: the gradient BR's optimiser and training semantics with --br ppo,
+  // the --ppo-* settings with --br grad, and the budget flags --br ppo reads only when
+  // --ppo-episodes is 0. Otherwise config.yaml would record a setting that did nothing.
+  void check_given_flags_apply(const std::vector<std::string>& given) const;
 };
 
 }  // namespace stlgame::apps

@@ -2,6 +2,7 @@
 
 #include <ATen/ATen.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cctype>
 #include <nlohmann/json.hpp>
@@ -64,6 +65,20 @@ std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& c) {
 bool path_exists(const std::string& path) {
   struct stat st {};
   return ::stat(path.c_str(), &st) == 0;
+}
+
+void check_writable(const std::string& path, const std::string& flag) {
+  if (path.empty()) throw UserError(flag + " is required");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    throw UserError(flag + " '" + path + "' is a folder, not a file");
+  }
+  const size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
+  if (::access(dir.c_str(), W_OK) != 0) {
+    throw UserError(flag + " '" + path + "': cannot write into folder '" + dir +
+                    "': " + std::strerror(errno));
+  }
 }
 
 nlohmann::json summary_json(const trainers::IterationSummary& s) {

@@ -84,5 +84,8 @@ std::string describe(const RunFolder& run, trainers::Role role, const RunSelecti
 trainers::Role parse_role(const std::string& text, const std::string& what);
 
 bool path_exists(const std::string& path);
+// Refuses an output file path that cannot be written (empty, a folder, or in a folder that
+// is missing or not writable), naming `flag`; commands call it before any work is done.
+void check_writable(const std::string& path, const std::string& flag);
 
 }  // namespace stlgame::apps

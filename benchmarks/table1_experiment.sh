@@ -52,7 +52,8 @@ timed() {  # timed LABEL CMD...: runs CMD, appends its wall time to times.txt
 for seed in 0 1; do
   run=$runs/table1-$game-seed$seed
   if [ -f "$run/config.yaml" ]; then
-    timed "fsp_seed$seed(resume)" "$bin" fsp --resume "$run" --iterations "$iters"
+    # The extra flags go along, so a resume whose flags disagree with the run is refused.
+    timed "fsp_seed$seed(resume)" "$bin" fsp --resume "$run" --iterations "$iters" "$@"
   else
     timed "fsp_seed$seed" "$bin" fsp --scenario "$scenario" --init 0 --iterations "$iters" \
       --br grad --seed "$seed" --out "$run" "$@"
@@ -94,6 +95,8 @@ for i in 0 2 4 6; do
 done
 /usr/bin/python3 scripts/plot_eval.py --scenario "$scenario" --out "$docs/table1_${game}_fig4.png" \
   "${csvs[@]}" --titles "${titles[@]}"
-/usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" >"$docs/table1_$game.md"
+# Into a temp file first: a failing table1.py leaves the previous table in place.
+/usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" >"$docs/table1_$game.md.tmp"
+mv "$docs/table1_$game.md.tmp" "$docs/table1_$game.md"
 cat "$docs/table1_$game.md"
 cat "$times"

@@ -45,7 +45,8 @@ Region read_region(const std::string& name, const YAML::Node& node) {
 
 }  // namespace
 
-Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
+namespace {
+Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& source) {
   const YAML::Node root = io::parse_yaml(yaml_text, source);
   if (!root || root.IsNull()) throw UserError(source + ": the scenario file is empty");
   io::YamlMap m(root, "");
@@ -125,6 +126,11 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
   }
   m.finish();
   return s;
+}
+}  // namespace
+
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
+  return io::naming_source(source, [&] { return parse_scenario_fields(yaml_text, source); });
 }
 
 Scenario load_scenario(const std::string& path) {

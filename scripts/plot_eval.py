@@ -35,8 +35,16 @@ def main():
     p.add_argument("--titles", nargs="*", default=[])
     p.add_argument("csv", nargs="+")
     a = p.parse_args()
+    for path in [a.scenario] + a.csv:
+        if not Path(path).is_file():
+            p.error(f"{path} does not exist")
+    if a.titles and len(a.titles) != len(a.csv):
+        p.error(f"--titles has {len(a.titles)} entries for {len(a.csv)} CSV files")
     scenario = yaml.safe_load(Path(a.scenario).read_text())
     data = [read_csv(c) for c in a.csv]
+    for path, rows in zip(a.csv, data):
+        if not rows:
+            p.error(f"{path} has no trajectory rows")
     dims = 3 if "z" in data[0][0] else 2
     views = [(0, 1)] if dims == 2 else [(0, 1), (0, 2)]
     names = "xyz"

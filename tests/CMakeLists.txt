@@ -32,7 +32,7 @@ add_test(NAME fsp_resume
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
 set_tests_properties(fsp_resume PROPERTIES TIMEOUT 600)
 # The same under the restricted-Nash averaging rule, whose averages of an earlier iteration
-# (exploit --iteration) are re-solved from the saved policies.
+# (exploit --iteration) are read from the log in state.json (RunFolder::average_weights).
 add_test(NAME fsp_resume_nash
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging nash)

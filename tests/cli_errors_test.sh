@@ -73,8 +73,13 @@ expect_error fsp_warm_from "--warm-start-from must be previous or best, got 'las
 expect_error fsp_warm_from_alone "--warm-start-from best needs --warm-start" fsp --scenario "$configs/vehicles.yaml" --warm-start-from best --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"
 expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
+# A flag the chosen trainer never reads is refused, not recorded in config.yaml.
+expect_error fsp_ppo_grad_lr "--lr applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --lr 0.5 --out "$tmp/run_flags"
+expect_error fsp_ppo_semantics "--train-semantics applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --train-semantics hard --out "$tmp/run_flags"
+expect_error fsp_grad_ppo_flag "--ppo-clip applies to --br ppo only" fsp --scenario "$configs/vehicles.yaml" --ppo-clip 0.1 --out "$tmp/run_flags"
+expect_error fsp_ppo_budget "--epochs sets the PPO budget only when --ppo-episodes is 0" fsp --scenario "$configs/vehicles.yaml" --br ppo --ppo-episodes 64 --epochs 5 --out "$tmp/run_flags"
 expect_error exploit_run "is not a run folder" exploit --run "$tmp"
-for d in run_init run_dt run_type run_key run_sig run_missing run_br run_ppo run_ppo_warm run_ep run_warm run_avg; do
+for d in run_init run_dt run_type run_key run_sig run_missing run_br run_ppo run_ppo_warm run_ep run_warm run_avg run_flags; do
   [ -e "$tmp/$d" ] && { echo "FAIL: $d was created by a refused run"; fail=1; }
 done
 "$bin" fsp --help | grep -q -- "--resume" || { echo "FAIL fsp --help"; fail=1; }
@@ -88,7 +93,7 @@ out=$("$bin" stl --spec "always(x > -1) and F[0,1](y >= 2)" --trace "$tmp/good.c
 [ "$out" = "0" ] || { echo "FAIL rho: got $out, expected 0"; fail=1; }
 "$bin" stl --help | grep -q -- "--spec" || { echo "FAIL --help"; fail=1; }
 # export / eval / br (issue 5): refused clearly, nothing written.
-"$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 1 --epochs 1 --restarts 1 \
+"$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 2 --epochs 1 --restarts 1 \
   --hidden 4 --plot-samples 0 --no-plots --out "$tmp/run1" >/dev/null 2>&1 || { echo "FAIL: tiny run"; fail=1; }
 "$bin" export --run "$tmp/run1" --role opp --out "$tmp/opp.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 "$bin" export --run "$tmp/run1" --role ego --br 1 --out "$tmp/ego.pt" >/dev/null || { echo "FAIL export"; fail=1; }
@@ -99,6 +104,14 @@ expect_error export_role "--role must be ego or opp" export --run "$tmp/run1" --
 expect_error export_out "cannot write into folder" export --run "$tmp/run1" --role ego --out "$tmp/none/x.pt"
 expect_error export_out_dir "is a folder" export --run "$tmp/run1" --role ego --out "$tmp"
 expect_error export_both "excludes" export --run "$tmp/run1" --role ego --iteration 1 --br 1 --out "$tmp/x.pt"
+expect_error export_br_negative "--br" export --run "$tmp/run1" --role ego --br -2 --out "$tmp/x.pt"
+expect_error export_iteration_negative "--iteration" export --run "$tmp/run1" --role ego --iteration -1 --out "$tmp/x.pt"
+expect_error exploit_iteration_negative "--iteration" exploit --run "$tmp/run1" --iteration -7
+expect_error exploit_out "cannot write into folder" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --out "$tmp/none/e.json"
+# --resume --iterations can only extend a run; the finished run and its files stay as they were.
+cp "$tmp/run1/state.json" "$tmp/state_before.json"
+expect_error fsp_resume_shrink "already has 2 finished iterations" fsp --resume "$tmp/run1" --iterations 1
+cmp -s "$tmp/run1/state.json" "$tmp/state_before.json" || { echo "FAIL fsp_resume_shrink: state.json changed"; fail=1; }
 [ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export wrote x.pt"; fail=1; }
 expect_error eval_run_scenario "the run plays scenario 'vehicles'" eval --scenario "$configs/drones.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
 expect_error eval_file_scenario "is a policy for scenario 'vehicles', not for 'drones'" eval --scenario "$configs/drones.yaml" --ego "$tmp/ego.pt" --opp "$tmp/opp.pt"
@@ -111,6 +124,11 @@ expect_error eval_brs "I must be <= J" eval --scenario "$configs/vehicles.yaml" 
 expect_error eval_episodes "--episodes must be >= 1" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --episodes 0
 expect_error eval_noise "--opp-noise must be >= 0" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --opp-noise -1
 expect_error eval_init "initial condition 9 is out of range" eval --scenario "$configs/vehicles.yaml" --init 9 --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
+expect_error eval_too_few_episodes "--episodes 2 is fewer than the 3 opponents" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --opp "$tmp/opp.pt" --opp "$tmp/run1:br=0" --episodes 2
+expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --plot "$tmp/p.png" --plot-samples 0
+# Every output path is checked before the episodes run: no JSON without its plot.
+expect_error eval_plot_folder "--plot '$tmp/none/p.png': cannot write into folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --out "$tmp/eval.json" --plot "$tmp/none/p.png"
+[ -e "$tmp/eval.json" ] && { echo "FAIL eval_plot_folder: wrote eval.json"; fail=1; }
 expect_error br_against "expected avg, avg=K, br=K or brs=I-J" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
 for c in export eval br; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }

@@ -70,6 +70,9 @@ expect_error table1_game "invalid choice: 'chess'" \
   "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
 expect_error table1_missing "nash_seen.json does not exist" \
   "$py" "$src/benchmarks/table1.py" drones "$tmp" 5 "$tmp" "$tmp"
+expect_error plot_eval_missing "$tmp/nope.csv does not exist" \
+  "$py" "$src/scripts/plot_eval.py" --scenario "$src/configs/vehicles.yaml" --out "$tmp/p.png" \
+  "$tmp/nope.csv"
 expect_error plot_run_missing "exploitability.csv does not exist" \
   "$py" "$src/scripts/plot_run.py" "$tmp/nope"
 expect_error make_pursuer_missing "cannot read $tmp/nope.yaml" \

@@ -71,18 +71,18 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 }
 }  // namespace
 
-IterationSummary play_iteration(FspProblem& problem, const FspState& state, int k) {
+IterationSummary play_iteration(FspProblem& problem, const std::vector<double>& ego_weights,
+                                const std::vector<double>& opp_weights, int k) {
   const auto start = std::chrono::steady_clock::now();
   const int64_t steps_before = problem.simulated_steps();
-  problem.add_best_responses(state.ego_weights, state.opp_weights, k);
-  const size_t n = state.ego_weights.size() + 1;
+  problem.add_best_responses(ego_weights, opp_weights, k);
   IterationSummary s;
   s.iteration = k;
-  s.ego_average = state.ego_weights;
-  s.opp_average = state.opp_weights;
-  s.br_ego_value = problem.utility(pure_last(n), padded(state.opp_weights));
-  s.br_opp_value = problem.utility(padded(state.ego_weights), pure_last(n));
-  s.average_value = problem.utility(padded(state.ego_weights), padded(state.opp_weights));
+  s.ego_average = ego_weights;
+  s.opp_average = opp_weights;
+  s.br_ego_value = problem.utility(pure_last(ego_weights.size() + 1), padded(opp_weights));
+  s.br_opp_value = problem.utility(padded(ego_weights), pure_last(opp_weights.size() + 1));
+  s.average_value = problem.utility(padded(ego_weights), padded(opp_weights));
   if (!std::isfinite(s.br_ego_value) || !std::isfinite(s.br_opp_value) ||
       !std::isfinite(s.average_value)) {
     throw std::runtime_error("FSP iteration " + std::to_string(k) +
@@ -107,11 +107,10 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
   for (int k = state.next_iteration(); k < options.iterations; ++k) {
     const auto start = std::chrono::steady_clock::now();
     const int64_t steps_before = problem.simulated_steps();
-    IterationSummary s = play_iteration(problem, state, k);
-    const size_t n = state.ego_weights.size() + 1;
+    IterationSummary s = play_iteration(problem, state.ego_weights, state.opp_weights, k);
     if (options.averaging == AveragingRule::kRestrictedNash) {
-      std::tie(state.ego_weights, state.opp_weights) =
-          restricted_nash_weights(problem.payoff_matrix(), n, n);
+      std::tie(state.ego_weights, state.opp_weights) = restricted_nash_weights(
+          problem.payoff_matrix(), state.ego_weights.size() + 1, state.opp_weights.size() + 1);
     } else {
       state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
       state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);

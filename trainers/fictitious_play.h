@@ -77,11 +77,13 @@ struct FspOptions {
 enum class CallbackResult { kContinue, kStop };
 using IterationCallback = std::function<CallbackResult(const IterationSummary&, const FspState&)>;
 
-// Iteration k up to, not including, the averaging update: appends BR_ego and BR_opp
-// against the state's averages and measures E_k, the gains and the three utilities
+// Iteration k up to, not including, the averaging update: appends BR_ego against
+// opp_weights and BR_opp against ego_weights (the averages avg_ego_k, avg_opp_k, one entry
+// per population member) and measures E_k, the gains and the three utilities
 // (wall_seconds and simulated_steps: this part's). A non-finite utility is an error.
 // `stlgame exploit` calls this alone; run_fictitious_play calls it and then updates.
-IterationSummary play_iteration(FspProblem& problem, const FspState& state, int k);
+IterationSummary play_iteration(FspProblem& problem, const std::vector<double>& ego_weights,
+                                const std::vector<double>& opp_weights, int k);
 
 // Runs iterations state.next_iteration() .. options.iterations - 1 and returns the final
 // state. The callback runs after every iteration (checkpointing, progress, early stop).

@@ -53,4 +53,22 @@ std::string scalar_key(const YAML::Node& key, const std::string& mapping_path);
 // Parses YAML text; a syntax error is a UserError with the line and column.
 YAML::Node parse_yaml(const std::string& text, const std::string& source);
 
+// Runs `read` (which parses one file's text) and prefixes the message of any UserError it
+// throws with "SOURCE: ", so that a bad key or value names the file it is in (a run folder
+// has two YAML files, and `eval` reads a scenario beside a run's). A spec syntax error is
+// rethrown as it is, with its caret line; a message that already names the file is kept.
+template <typename Read>
+auto naming_source(const std::string& source, Read&& read) -> decltype(read());
+
+[[noreturn]] void rethrow_naming_source(const std::string& source);
+
+template <typename Read>
+auto naming_source(const std::string& source, Read&& read) -> decltype(read()) {
+  try {
+    return read();
+  } catch (...) {
+    rethrow_naming_source(source);
+  }
+}
+
 }  // namespace stlgame::io
