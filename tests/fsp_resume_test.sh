@@ -13,18 +13,29 @@ trap 'rm -rf "$tmp"' EXIT
 args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25 --seed 3 --no-plots
       --plot-samples 2 "$@")
 
-t0=$(date +%s.%N)
 "$bin" "${args[@]}" --out "$tmp/whole" >/dev/null 2>"$tmp/whole.log" || { cat "$tmp/whole.log"; exit 1; }
-# The kill moments below are in units of one iteration of this machine (measured on the
-# run above), so that kills land inside iterations on a fast machine and a loaded one.
-unit=$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { print (b - a) / 5 }')
 
-"$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>&1 &
+# Each kill waits for a progress line of the running process (its stderr, one line per 25
+# epochs of a BR and one per finished iteration), so the kills land at the same points of
+# the run on a fast machine and a loaded one: inside the first iteration, inside a BR,
+# between the two BRs' progress, right after an iteration was committed, and so on.
+targets=("iteration 1/5 BR ego step 0/"
+         "iteration 2/5 BR opp step 25/"
+         "iteration 3/5 BR ego step 0/"
+         "iteration 3/5  exploitability"
+         "iteration 4/5 BR opp step 0/"
+         "iteration 5/5 BR ego step 25/")
+round=0
+"$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>"$tmp/p$round.log" &
 pid=$!
 kills=0
-# 0.4 iterations lands before the first iteration ends (startup), the others inside iterations.
-for factor in 0.4 1.3 0.9 1.7 1.1 2.2 1.5; do
-  sleep "$(awk -v f="$factor" -v u="$unit" 'BEGIN { print f * u }')"
+for target in "${targets[@]}"; do
+  # Poll (up to 10 min) until the target line appears or the process ends.
+  for _ in $(seq 12000); do
+    grep -qF -- "$target" "$tmp/p$round.log" && break
+    kill -0 "$pid" 2>/dev/null || break
+    sleep 0.05
+  done
   if kill -0 "$pid" 2>/dev/null; then
     kill -9 "$pid" 2>/dev/null && kills=$((kills + 1))
     wait "$pid" 2>/dev/null
@@ -37,11 +48,12 @@ for factor in 0.4 1.3 0.9 1.7 1.1 2.2 1.5; do
     echo -n "after kill $kills: "
     /usr/bin/python3 "$checker" "$tmp/killed" || { echo "FAIL: a file is incomplete after a kill"; exit 1; }
   fi
+  round=$((round + 1))
   if [ -f "$tmp/killed/config.yaml" ]; then
-    "$bin" "${args[@]}" --resume "$tmp/killed" >/dev/null 2>"$tmp/resume.log" &
+    "$bin" "${args[@]}" --resume "$tmp/killed" >/dev/null 2>"$tmp/p$round.log" &
     pid=$!
   else
-    "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>&1 &
+    "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>"$tmp/p$round.log" &
     pid=$!
   fi
 done
@@ -49,10 +61,10 @@ wait "$pid" || true
 # Finish whatever is left.
 "$bin" --threads 1 fsp --resume "$tmp/killed" --no-plots >/dev/null 2>"$tmp/final.log" \
   || { cat "$tmp/final.log"; exit 1; }
-echo "killed $kills times (one iteration: ${unit} s)"
+echo "killed $kills times"
 echo -n "finished run: "
 /usr/bin/python3 "$checker" "$tmp/killed" --no-tmp || { echo "FAIL: the finished run is incomplete"; exit 1; }
-[ "$kills" -ge 2 ] || { echo "FAIL: the run was not killed often enough to test anything"; exit 1; }
+[ "$kills" -eq "${#targets[@]}" ] || { echo "FAIL: $kills kills, expected one per target (${#targets[@]})"; exit 1; }
 # Compare all columns except wall_seconds (8).
 cut -d, -f1-7,9- "$tmp/whole/exploitability.csv" >"$tmp/a"
 cut -d, -f1-7,9- "$tmp/killed/exploitability.csv" >"$tmp/b"
