@@ -23,4 +23,30 @@ trap 'rm -rf "$tmp"' EXIT
   --opp "$tmp/pursuer.pt" --episodes 4 --out "$tmp/eval.json"
 /usr/bin/python3 -c "import json,sys; j=json.load(open(sys.argv[1])); assert j['episodes']==4, j" \
   "$tmp/eval.json"
+# eval's statistics recomputed from its own per-episode CSV: mean, population std,
+# P(rho >= 0), min, max, overall and per opponent (episode e plays opponent e mod 2).
+"$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --ego "$tmp/ego.pt" \
+  --opp "$tmp/pursuer.pt" --opp "$tmp/run:br=1" --episodes 7 --opp-noise 0.25 --seed 5 \
+  --plot-samples 7 --trajectories "$tmp/stats.csv" --out "$tmp/stats.json" >/dev/null
+/usr/bin/python3 - "$tmp/stats.csv" "$tmp/stats.json" <<'PY'
+import csv, json, statistics, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+j = json.load(open(sys.argv[2]))
+rho = {}
+for r in rows:
+    rho[int(r["sample"])] = (int(r["opponent"]), float(r["rho"]))
+assert sorted(rho) == list(range(7)), sorted(rho)
+assert all(o == e % 2 for e, (o, _) in rho.items()), rho
+def check(stats, values, what):
+    expected = {"episodes": len(values), "rho_mean": statistics.mean(values),
+                "rho_std": statistics.pstdev(values),
+                "satisfaction_rate": sum(v >= 0 for v in values) / len(values),
+                "rho_min": min(values), "rho_max": max(values)}
+    for key, want in expected.items():
+        assert abs(stats[key] - want) <= 1e-12 * (1 + abs(want)), (what, key, stats[key], want)
+check(j, [v for _, v in rho.values()], "all")
+for k in range(2):
+    check(j["opp"][k], [v for o, v in rho.values() if o == k], f"opp {k}")
+print("ok: eval statistics match its per-episode CSV")
+PY
 echo "ok"
