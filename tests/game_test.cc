@@ -546,6 +546,18 @@ TEST(Threads, SetTogetherAndSplitBetweenWorkers) {
   EXPECT_EQ(blas_threads(), 2);
 }
 
+// A BR request on initial pair 1 against `against`.
+trainers::BrRequest br_request(const envs::Scenario& s, const policies::MixturePolicy& against,
+                               trainers::Role role, uint64_t seed) {
+  trainers::BrRequest req;
+  req.scenario = &s;
+  req.init = 1;
+  req.role = role;
+  req.opponent = &against;
+  req.seed = seed;
+  return req;
+}
+
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   const envs::Scenario s =
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
@@ -557,12 +569,7 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   options.epochs = 60;
   options.restarts = 1;
   const trainers::GradientBestResponse oracle(options);
-  trainers::BrRequest req;
-  req.scenario = &s;
-  req.init = 1;
-  req.opponent = &opp;
-  req.seed = 4;
-  const trainers::BestResponse br = oracle.train(req);
+  const trainers::BestResponse br = oracle.train(br_request(s, opp, trainers::Role::kEgo, 4));
   ASSERT_EQ(br.curve.size(), 61u);
   EXPECT_GT(br.value, br.curve.front() + 0.1);
   EXPECT_EQ(br.simulated_steps, 61 * 2 * 49);
@@ -582,13 +589,8 @@ TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {
   trainers::GradientBrOptions options;
   options.epochs = 60;
   options.restarts = 1;
-  trainers::BrRequest req;
-  req.scenario = &s;
-  req.init = 1;
-  req.role = trainers::Role::kOpp;
-  req.opponent = &ego;
-  req.seed = 4;
-  const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
+  const trainers::BestResponse br = trainers::GradientBestResponse(options).train(
+      br_request(s, ego, trainers::Role::kOpp, 4));
   ASSERT_EQ(br.curve.size(), 61u);
   EXPECT_GT(br.value, br.curve.front() + 0.05);
   const double rho =
@@ -610,10 +612,7 @@ TEST(GradientBestResponse, WarmStartBeginsAtTheGivenPolicy) {
   options.epochs = 0;
   options.restarts = 1;
   options.warm_start = true;
-  trainers::BrRequest req;
-  req.scenario = &s;
-  req.init = 1;
-  req.opponent = &opp;
+  trainers::BrRequest req = br_request(s, opp, trainers::Role::kEgo, 0);
   req.warm_start = warm;
   const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
   for (size_t i = 0; i < 4; ++i) {

@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <memory>
 
 #include "envs/scenario.h"
 #include "policies/lstm_policy.h"
@@ -138,18 +139,36 @@ policies::MixturePolicy still_opponent(const envs::Scenario& s) {
   return {stack, {1.0}};
 }
 
+// `batch` sampled episodes of `policy` (float64) on the reach scenario against the still
+// opponent, as PPO's collection plays them.
+struct SampledEpisodes {
+  envs::Scenario scenario = reach_scenario();
+  trainers::ActionSpace space;
+  std::unique_ptr<policies::GaussianLstmEpisode> trainee;
+};
+SampledEpisodes sample_episodes(const policies::GaussianLstmPolicy& policy, int64_t batch,
+                                at::Generator& gen) {
+  const auto opt = torch::TensorOptions().dtype(torch::kDouble);
+  SampledEpisodes out;
+  out.space = trainers::action_space(out.scenario, opt);
+  const policies::LstmStack opp = still_opponent(out.scenario).stack.to(opt);
+  out.trainee = std::make_unique<policies::GaussianLstmEpisode>(
+      policy, batch, out.space.low, out.space.high, out.space.obs_scale, gen);
+  policies::LstmEpisode still(opp, torch::Tensor(), false, batch, out.space.low, out.space.high,
+                              out.space.obs_scale);
+  trainers::rollout(out.scenario, 0, batch, *out.trainee, still, {stl::Semantics::kHard, 1.0},
+                    opt);
+  return out;
+}
+
 TEST(Ppo, SamplingEpisodeMatchesTheUpdatesRerun) {
-  const envs::Scenario s = reach_scenario();
   const auto opt = torch::TensorOptions().dtype(torch::kDouble);
   at::Generator gen = at::detail::createCPUGenerator(3);
   const policies::GaussianLstmPolicy policy =
       policies::GaussianLstmPolicy::orthogonal({12, 3, 16}, gen, opt, 1.0, 0.5, 1.0, -0.5);
-  const trainers::ActionSpace space = trainers::action_space(s, opt);
-  const policies::LstmStack opp = still_opponent(s).stack.to(opt);
-  policies::GaussianLstmEpisode trainee(policy, 6, space.low, space.high, space.obs_scale, gen);
-  policies::LstmEpisode still(opp, torch::Tensor(), false, 6, space.low, space.high,
-                              space.obs_scale);
-  trainers::rollout(s, 0, 6, trainee, still, {stl::Semantics::kHard, 1.0}, opt);
+  const SampledEpisodes episodes = sample_episodes(policy, 6, gen);
+  const policies::GaussianLstmEpisode& trainee = *episodes.trainee;
+  const trainers::ActionSpace& space = episodes.space;
   const auto ev = policies::evaluate_episodes(policy, trainee.observations(), trainee.samples(),
                                               space.low, space.high, space.obs_scale);
   // The first update epoch starts at ratio 1 exactly: same log-probs, same values.
@@ -161,18 +180,11 @@ TEST(Ppo, SamplingEpisodeMatchesTheUpdatesRerun) {
 // The sampler draws u ~ N(mu, exp(log_std)): with a zero mean head (actor gain 0) and
 // log_std -0.5, 200 episodes x 19 steps x 3 actions have mean 0 and std exp(-0.5) = 0.607.
 TEST(Ppo, SamplerHasTheGaussiansMeanAndSpread) {
-  const envs::Scenario s = reach_scenario();
   const auto opt = torch::TensorOptions().dtype(torch::kDouble);
   at::Generator gen = at::detail::createCPUGenerator(5);
   const policies::GaussianLstmPolicy policy =
       policies::GaussianLstmPolicy::orthogonal({12, 3, 16}, gen, opt, 1.0, 0.0, 1.0, -0.5);
-  const trainers::ActionSpace space = trainers::action_space(s, opt);
-  const policies::LstmStack opp = still_opponent(s).stack.to(opt);
-  policies::GaussianLstmEpisode trainee(policy, 200, space.low, space.high, space.obs_scale, gen);
-  policies::LstmEpisode still(opp, torch::Tensor(), false, 200, space.low, space.high,
-                              space.obs_scale);
-  trainers::rollout(s, 0, 200, trainee, still, {stl::Semantics::kHard, 1.0}, opt);
-  const at::Tensor u = trainee.samples();
+  const at::Tensor u = sample_episodes(policy, 200, gen).trainee->samples();
   ASSERT_EQ(u.numel(), 200 * 19 * 3);
   EXPECT_NEAR(u.mean().item<double>(), 0.0, 0.02);
   EXPECT_NEAR(u.std().item<double>(), std::exp(-0.5), 0.02);
