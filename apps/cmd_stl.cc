@@ -6,10 +6,12 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 
 #include "apps/commands.h"
 #include "stlgame/error.h"
 #include "stlgame/io/csv.h"
+#include "stlgame/stl/formula.h"
 #include "stlgame/stl/parser.h"
 #include "stlgame/stl/robustness.h"
 
@@ -46,6 +48,15 @@ void run_stl(const StlArgs& args) {
   stl::RobustnessOptions options;
   options.semantics = semantics;
   options.temperature = args.temperature;
+  // rho at t = 0 reads samples 0..T_phi; a shorter trace cuts the windows at its end
+  // (docs/stl.md), which is allowed but worth saying.
+  const std::optional<int64_t> needed = stl::horizon(formula);
+  if (needed && *needed + 1 > length) {
+    std::fprintf(stderr,
+                 "note: the trace has %lld samples and the spec's horizon needs %lld; windows "
+                 "past the last sample are cut there (docs/stl.md)\n",
+                 static_cast<long long>(length), static_cast<long long>(*needed + 1));
+  }
   const stl::Robustness result = stl::robustness(formula, signals, options);
   const at::Tensor trace = result.trace.select(0, 0).contiguous();
   if (at::isnan(trace).any().item<bool>()) {

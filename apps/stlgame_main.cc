@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
   app.parse_complete_callback([&threads]() { stlgame::set_compute_threads(threads); });
+  // A global flag after the subcommand (`stlgame fsp ... --threads 1`) reaches the app too.
+  app.fallthrough();
   stlgame::apps::register_stl_command(app);
   stlgame::apps::register_fsp_command(app);
   stlgame::apps::register_exploit_command(app);
