@@ -223,7 +223,6 @@ void run_eval(EvalArgs args) {
   if (!args.plot.empty()) check_writable(args.plot, "--plot");
   const envs::Scenario scenario = envs::load_scenario(args.scenario);
   const auto options = at::TensorOptions().dtype(at::kDouble);
-  if (args.init_given) scenario.initial_states(args.init, 1, options);  // range check
   const PolicySource ego = load_source(args.ego, Role::kEgo, scenario, options, "--ego");
   std::vector<PolicySource> opps;
   for (const auto& text : args.opp) {
@@ -262,8 +261,7 @@ void run_eval(EvalArgs args) {
   std::vector<std::unique_ptr<policies::Actor>> opp_actors;
   std::vector<at::Tensor> opp_members;
   at::Tensor opp_rows = at::zeros({batch}, at::kLong);
-  for (size_t j = 0; j < opps.size(); ++j) {
-    if (members[j].empty()) continue;
+  for (size_t j = 0; j < opps.size(); ++j) {  // every opponent has an episode (checked above)
     const at::Tensor idx = at::tensor(at::ArrayRef<int64_t>(members[j]), at::kLong);
     const at::Tensor rows = opps[j].sample_rows(idx.size(0), gen);
     opp_rows.index_copy_(0, idx, rows);

@@ -10,6 +10,8 @@
 //                          components are population indices: policies/ROLE_NNN.pt)
 //   RUN/training/ROLE_NNN.csv  the training log of each BR (per epoch, or per PPO update)
 //   RUN/exploit_K.json     `stlgame exploit` results (its default --out)
+//   RUN/sessions.csv       per session that ran iterations: its first iteration, git
+//                          describe of the binary, libtorch, thread count
 //   RUN/exploitability.png, RUN/trajectories.png
 // Every file but the PNGs is written atomically (temp file + rename), so a kill at any
 // moment leaves each file complete or absent, and --resume continues from the last
@@ -65,9 +67,7 @@ void check_resume_flags(const FspArgs& args, const FspConfig& saved, const std::
   for (const std::string& key : args.given) {
     if (key == "iterations") continue;
     if (got.at(key) != want.at(key)) {
-      std::string flag = key;
-      std::replace(flag.begin(), flag.end(), '_', '-');
-      throw UserError("--" + flag + " " + got.at(key) + " differs from the run's " + want.at(key) +
+      throw UserError(flag_name(key) + " " + got.at(key) + " differs from the run's " + want.at(key) +
                       " (" + dir + "/config.yaml): a resumed run keeps its settings; start a " +
                       "new run with --out to change them");
     }
@@ -140,15 +140,8 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const auto ego_comp = ego_rows.accessor<int64_t, 1>(), opp_comp = opp_rows.accessor<int64_t, 1>();
   // The mixtures hold only the components of non-zero weight; the CSV names the population
   // index (policies/ROLE_NNN.pt) of the component a sample played.
-  auto population_index = [](const std::vector<double>& weights) {
-    std::vector<int64_t> index;
-    for (size_t i = 0; i < weights.size(); ++i) {
-      if (weights[i] > 0) index.push_back(static_cast<int64_t>(i));
-    }
-    return index;
-  };
-  const std::vector<int64_t> ego_index = population_index(state.ego_weights);
-  const std::vector<int64_t> opp_index = population_index(state.opp_weights);
+  const std::vector<int64_t> ego_index = trainers::played_members(state.ego_weights);
+  const std::vector<int64_t> opp_index = trainers::played_members(state.opp_weights);
   for (int64_t b = 0; b < n; ++b) {
     for (int64_t t = 0; t < scenario.horizon; ++t) {
       for (int p = 0; p < 2; ++p) {
@@ -184,34 +177,34 @@ void write_summary(const std::string& dir, const FspConfig& config, const traine
   }
   j["ego_weights"] = state.ego_weights;
   j["opp_weights"] = state.opp_weights;
-  // What else decides the numbers (docs/fsp.md, "Reproducing a run"): the binary and the
-  // thread count of this session.
-  j["build"] = {{"git", build_git_describe()},
-                {"libtorch", std::to_string(TORCH_VERSION_MAJOR) + "." +
-                                 std::to_string(TORCH_VERSION_MINOR) + "." +
-                                 std::to_string(TORCH_VERSION_PATCH)},
-                {"threads", compute_threads()}};
   io::write_file_atomic(dir + "/summary.json", j.dump(1) + "\n");
 }
 
-// The thread count changes the floating-point reduction order, so a resumed run matches an
-// unbroken one only with the thread count it ran with (docs/fsp.md); summary.json of the
-// last session records it.
-void warn_if_threads_differ(const std::string& dir) {
-  if (!path_exists(dir + "/summary.json")) return;
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(io::read_text_file(dir + "/summary.json"));
-  } catch (const std::exception&) {
-    return;  // summary.json is informational; state.json and config.yaml decide the run
+// RUN/sessions.csv: one row per session that ran iterations, written before its first
+// iteration: the iteration it started at, the binary (git describe), libtorch and the
+// thread count, which is what else decides the numbers. The thread count changes the
+// floating-point reduction order, so a resumed run matches an unbroken one only with the
+// thread count it ran with (docs/fsp.md): a resume with another one is warned about.
+void record_session(const std::string& dir, int first_iteration) {
+  const std::string path = dir + "/sessions.csv";
+  std::string text = path_exists(path) ? io::read_text_file(path)
+                                       : std::string("first_iteration,git,libtorch,threads\n");
+  const size_t last = text.find_last_of('\n', text.size() - 2);
+  const std::string row = last == std::string::npos ? "" : text.substr(last + 1);
+  const size_t comma = row.find_last_of(',');
+  if (first_iteration > 0 && comma != std::string::npos) {
+    const int threads = std::atoi(row.c_str() + comma + 1);
+    if (threads > 0 && threads != compute_threads()) {
+      std::fprintf(stderr,
+                   "[fsp] warning: the run's last session used %d threads, this one %d; the "
+                   "curve may differ in the last digits from an unbroken run (--threads %d)\n",
+                   threads, compute_threads(), threads);
+    }
   }
-  const auto threads = j.find("build") != j.end() ? j["build"].value("threads", 0) : 0;
-  if (threads > 0 && threads != compute_threads()) {
-    std::fprintf(stderr,
-                 "[fsp] warning: the run's last session used %d threads, this one %d; the "
-                 "curve may differ in the last digits from an unbroken run (--threads %d)\n",
-                 threads, compute_threads(), threads);
-  }
+  text += std::to_string(first_iteration) + "," + build_git_describe() + "," +
+          std::to_string(TORCH_VERSION_MAJOR) + "." + std::to_string(TORCH_VERSION_MINOR) + "." +
+          std::to_string(TORCH_VERSION_PATCH) + "," + std::to_string(compute_threads()) + "\n";
+  io::write_file_atomic(path, text);
 }
 
 void make_plots(const std::string& dir) {
@@ -308,6 +301,11 @@ void run_fsp(FspArgs args) {
     const int more = config.iterations;
     config = FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
     check_resume_flags(args, config, dir);
+    if (args.iterations_given && more < config.iterations) {
+      throw UserError("--iterations " + std::to_string(more) + " is below the run's " +
+                      std::to_string(config.iterations) + " (" + dir +
+                      "/config.yaml): --iterations with --resume only extends a run");
+    }
     if (args.iterations_given) config.iterations = more;
   } else {
     config.check_given_flags_apply(args.given);
@@ -327,11 +325,7 @@ void run_fsp(FspArgs args) {
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
   if (resuming && path_exists(dir + "/state.json")) state = read_state(dir);
-  if (state.next_iteration() > config.iterations) {
-    throw UserError("--iterations " + std::to_string(config.iterations) + ": '" + dir +
-                    "' already has " + std::to_string(state.next_iteration()) +
-                    " finished iterations; --iterations with --resume can only extend a run");
-  }
+
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);
   // The log follows state.json, the commit point: a kill between the two in the last
@@ -358,9 +352,9 @@ void run_fsp(FspArgs args) {
     } else {
       std::fprintf(stderr, "[fsp] resuming %s at iteration %d/%d\n", dir.c_str(),
                    state.next_iteration() + 1, config.iterations);
-      warn_if_threads_differ(dir);
     }
   }
+  if (state.next_iteration() < config.iterations) record_session(dir, state.next_iteration());
   const auto start = std::chrono::steady_clock::now();
   int done = 0;
   trainers::FspOptions options{config.iterations, trainers::parse_averaging_rule(config.averaging)};

@@ -49,13 +49,21 @@ void run_stl(const StlArgs& args) {
   options.semantics = semantics;
   options.temperature = args.temperature;
   // rho at t = 0 reads samples 0..T_phi; a shorter trace cuts the windows at its end
-  // (docs/stl.md), which is allowed but worth saying.
-  const std::optional<int64_t> needed = stl::horizon(formula);
-  if (needed && *needed + 1 > length) {
+  // (docs/stl.md), which is allowed but worth saying. A horizon too large for int64
+  // (horizon() throws) is past any trace too.
+  std::optional<int64_t> needed;
+  bool huge = false;
+  try {
+    needed = stl::horizon(formula);
+  } catch (const UserError&) {
+    huge = true;
+  }
+  if (huge || (needed && *needed >= length)) {
     std::fprintf(stderr,
-                 "note: the trace has %lld samples and the spec's horizon needs %lld; windows "
-                 "past the last sample are cut there (docs/stl.md)\n",
-                 static_cast<long long>(length), static_cast<long long>(*needed + 1));
+                 "note: the trace has %lld samples and the spec's horizon is %s; windows past "
+                 "the last sample are cut there (docs/stl.md)\n",
+                 static_cast<long long>(length),
+                 huge ? "beyond int64" : std::to_string(*needed).c_str());
   }
   const stl::Robustness result = stl::robustness(formula, signals, options);
   const at::Tensor trace = result.trace.select(0, 0).contiguous();

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "stlgame/error.h"
@@ -146,17 +147,21 @@ void FspConfig::validate() const {
   if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
 }
 
+std::string flag_name(const std::string& key) {
+  std::string flag = "--" + key;
+  std::replace(flag.begin(), flag.end(), '_', '-');
+  return flag;
+}
+
 void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) const {
-  auto flag = [](std::string key) {
-    for (char& ch : key) {
-      if (ch == '_') ch = '-';
-    }
-    return "--" + key;
-  };
+  const auto flag = flag_name;
+  // What each trainer reads is gradient_options() and ppo_options() (apps/run_folder.cc);
+  // these lists follow them. --warm-start with --br ppo is validate()'s: it also guards a
+  // hand-edited config.yaml.
   for (const std::string& key : given) {
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
     const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
-                          key == "warm_start" || key == "warm_start_from";
+                          key == "warm_start_from";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

@@ -11,6 +11,9 @@
 
 namespace stlgame::apps {
 
+// The command-line flag of a config key: "ppo_lr" -> "--ppo-lr".
+std::string flag_name(const std::string& key);
+
 // Every setting of a run. Written to RUN/config.yaml and read back by --resume.
 struct FspConfig {
   std::string scenario;  // path as given

@@ -48,7 +48,7 @@ Region read_region(const std::string& name, const YAML::Node& node) {
 namespace {
 Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& source) {
   const YAML::Node root = io::parse_yaml(yaml_text, source);
-  if (!root || root.IsNull()) throw UserError(source + ": the scenario file is empty");
+  if (!root || root.IsNull()) throw UserError("the scenario file is empty");
   io::YamlMap m(root, "");
   Scenario s;
   s.source_text = yaml_text;
@@ -113,7 +113,7 @@ Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& 
   try {
     s.spec = stl::parse_formula(s.spec_text);
   } catch (const SpecSyntaxError& e) {
-    throw UserError(source + ": 'spec': " + e.what());
+    throw UserError("'spec': " + std::string(e.what()));  // naming_source adds the file
   }
   const auto known = s.game->signal_names();
   for (const auto& name : stl::signals(s.spec)) {

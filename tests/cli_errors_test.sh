@@ -98,6 +98,11 @@ out=$("$bin" stl --spec "always(x > -1) and F[0,1](y >= 2)" --trace "$tmp/good.c
 "$bin" export --run "$tmp/run1" --role opp --out "$tmp/opp.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 "$bin" export --run "$tmp/run1" --role ego --br 1 --out "$tmp/ego.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 expect_error export_run "is not a run folder" export --run "$tmp" --role ego --out "$tmp/x.pt"
+# A bad key in either YAML file of a run names that file.
+cp -r "$tmp/run1" "$tmp/badcfg" && echo "colour: blue" >>"$tmp/badcfg/config.yaml"
+expect_error run_config_names_file "$tmp/badcfg/config.yaml: unknown key 'colour'" export --run "$tmp/badcfg" --role ego --out "$tmp/x.pt"
+cp -r "$tmp/run1" "$tmp/badscn" && echo "colour: blue" >>"$tmp/badscn/scenario.yaml"
+expect_error run_scenario_names_file "$tmp/badscn/scenario.yaml: unknown key 'colour'" export --run "$tmp/badscn" --role ego --out "$tmp/x.pt"
 expect_error export_iteration "--iteration: iteration 5 is out of range" export --run "$tmp/run1" --role ego --iteration 5 --out "$tmp/x.pt"
 expect_error export_br "--br: policy 7 is out of range" export --run "$tmp/run1" --role ego --br 7 --out "$tmp/x.pt"
 expect_error export_role "--role must be ego or opp" export --run "$tmp/run1" --role both --out "$tmp/x.pt"
@@ -110,7 +115,7 @@ expect_error exploit_iteration_negative "--iteration" exploit --run "$tmp/run1" 
 expect_error exploit_out "cannot write into folder" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --out "$tmp/none/e.json"
 # --resume --iterations can only extend a run; the finished run and its files stay as they were.
 cp "$tmp/run1/state.json" "$tmp/state_before.json"
-expect_error fsp_resume_shrink "already has 2 finished iterations" fsp --resume "$tmp/run1" --iterations 1
+expect_error fsp_resume_shrink "--iterations 1 is below the run's 2" fsp --resume "$tmp/run1" --iterations 1
 cmp -s "$tmp/run1/state.json" "$tmp/state_before.json" || { echo "FAIL fsp_resume_shrink: state.json changed"; fail=1; }
 [ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export wrote x.pt"; fail=1; }
 expect_error eval_run_scenario "the run plays scenario 'vehicles'" eval --scenario "$configs/drones.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"

@@ -15,27 +15,34 @@ args=(--threads 1 fsp --scenario "$scenario" --init 1 --iterations 5 --epochs 25
 
 "$bin" "${args[@]}" --out "$tmp/whole" >/dev/null 2>"$tmp/whole.log" || { cat "$tmp/whole.log"; exit 1; }
 
-# Each kill waits for a progress line of the running process (its stderr, one line per 25
-# epochs of a BR and one per finished iteration), so the kills land at the same points of
-# the run on a fast machine and a loaded one: inside the first iteration, inside a BR,
-# between the two BRs' progress, right after an iteration was committed, and so on.
-targets=("iteration 1/5 BR ego step 0/"
+# Each kill but the first waits for a progress line of the running process (its stderr:
+# a BR's epochs 0 and 25, and one line per committed iteration), so the kills land at the
+# same points of the run on a fast machine and a loaded one: at the start of a BR, at the
+# end of one (the two BRs run on two threads, so the other may still be training), right
+# after an iteration was committed. The first kill comes 0.1 s after the start, while
+# libtorch is still loading: before config.yaml exists, so the run is started again.
+targets=("(start-up)"
+         "iteration 1/5 BR ego step 0/"
          "iteration 2/5 BR opp step 25/"
          "iteration 3/5 BR ego step 0/"
          "iteration 3/5  exploitability"
          "iteration 4/5 BR opp step 0/"
-         "iteration 5/5 BR ego step 25/")
+         "iteration 5/5 BR ego step 0/")
 round=0
 "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>"$tmp/p$round.log" &
 pid=$!
 kills=0
 for target in "${targets[@]}"; do
-  # Poll (up to 10 min) until the target line appears or the process ends.
-  for _ in $(seq 12000); do
-    grep -qF -- "$target" "$tmp/p$round.log" && break
-    kill -0 "$pid" 2>/dev/null || break
-    sleep 0.05
-  done
+  if [ "$target" = "(start-up)" ]; then
+    sleep 0.1
+  else
+    # Poll (up to 10 min) until the target line appears or the process ends.
+    for _ in $(seq 12000); do
+      grep -qF -- "$target" "$tmp/p$round.log" && break
+      kill -0 "$pid" 2>/dev/null || break
+      sleep 0.05
+    done
+  fi
   if kill -0 "$pid" 2>/dev/null; then
     kill -9 "$pid" 2>/dev/null && kills=$((kills + 1))
     wait "$pid" 2>/dev/null
@@ -114,6 +121,27 @@ for k, h in enumerate(j["history"]):
         if uniform:
             assert max(abs(x - 1 / (k + 1)) for x in w) < 1e-12, (k, role, w)
 print("ok: state.json logs the averages of every iteration")
+PY
+
+# trajectories.csv names population indices (policies/ROLE_k.pt) of components with weight
+# in the final averages; under the nash rule many weights are 0, so mixture-local indices
+# would name the wrong policies. sessions.csv: one row per session that ran iterations,
+# the killed run's first session starting at 0 and every later one where it resumed.
+/usr/bin/python3 - "$tmp/killed" <<'PY' || exit 1
+import csv, json, sys
+d = sys.argv[1]
+j = json.load(open(f"{d}/state.json"))
+rows = list(csv.DictReader(open(f"{d}/trajectories.csv")))
+assert rows
+for r in rows:
+    for role in ("ego", "opp"):
+        k = int(r[f"{role}_component"])
+        assert j[f"{role}_weights"][k] > 0, (role, k, j[f"{role}_weights"])
+sessions = list(csv.DictReader(open(f"{d}/sessions.csv")))
+firsts = [int(s["first_iteration"]) for s in sessions]
+assert firsts[0] == 0 and firsts == sorted(firsts) and max(firsts) <= 4, firsts
+assert all(s["threads"] == "1" and s["git"] for s in sessions), sessions
+print(f"ok: trajectories.csv names weighted population members; {len(sessions)} sessions logged")
 PY
 
 # --resume keeps the run's settings: a flag that disagrees with config.yaml is refused

@@ -25,6 +25,7 @@
 #include "stlgame/fast_math.h"
 #include "stlgame/fused.h"
 #include "stlgame/threads.h"
+#include "tests/scenarios.h"
 #include "tests/test_config.h"
 #include "policies/actor.h"
 #include "trainers/best_response.h"
@@ -101,9 +102,8 @@ TEST(Drones, OneStepByHand) {
   EXPECT_NEAR(other[0][3].item<double>(), 4.2, 1e-12);  // zero input: position + 0.2 v only
 }
 
-std::string scenario_text(const std::string& name) {
-  return io::read_text_file(std::string(STLGAME_SOURCE_DIR) + "/configs/" + name + ".yaml");
-}
+using test::pursuit_scenario;
+using test::scenario_text;
 
 TEST(Scenario, VehicleSpecMatchesHandWrittenEvaluation) {
   const envs::Scenario s =
@@ -290,15 +290,6 @@ TEST(Rollout, EveryRowLayoutGivesTheSameRollout) {
   EXPECT_TRUE(torch::allclose(tiles.ego_traj, tile_rows.ego_traj, 1e-12, 1e-12));
   // Different components really act differently.
   EXPECT_FALSE(torch::allclose(blocks.ego_traj[0], blocks.ego_traj[2]));
-}
-
-// The vehicles game with only the spec's distance term: both players decide it (in the
-// full spec a random ego misses its goals by more than any opponent can change).
-envs::Scenario pursuit_scenario() {
-  std::string text = scenario_text("vehicles");
-  text = text.substr(0, text.find("spec: >")) +
-         "spec: always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= 0.04)\n";
-  return envs::parse_scenario(text, "pursuit.yaml");
 }
 
 // An actor that plays a fixed action and records what it observed.

@@ -12,6 +12,7 @@
 
 #include "envs/scenario.h"
 #include "policies/lstm_policy.h"
+#include "tests/scenarios.h"
 #include "tests/test_config.h"
 #include "trainers/best_response.h"
 #include "trainers/rollout.h"
@@ -201,18 +202,19 @@ TEST(Ppo, OrthogonalInitHasOrthonormalColumnsTimesGain) {
   EXPECT_EQ(p.lstm.b.abs().sum().item<double>(), 0.0);
 }
 
-// As the opponent, PPO minimises rho: the BR's value is E[-rho] of the returned
+// As the opponent, PPO minimises rho: on the pursuit spec (the distance term alone) it
+// learns to close in on the ego, and the BR's value is E[-rho] of the returned
 // (deterministic) policy against the ego mixture, with the players in their own slots.
-TEST(Ppo, OpponentRoleValueIsMinusTheEgoRobustness) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+TEST(Ppo, OpponentRoleLearnsToMinimiseRobustness) {
+  const envs::Scenario s = test::pursuit_scenario();
   at::Generator gen = at::detail::createCPUGenerator(8);
   const policies::MixturePolicy ego{
       policies::LstmStack::random(2, {10, 2, 16}, gen, torch::kFloat), {0.4, 0.6}};
   PpoOptions o;
   o.hidden = 16;
   o.episodes_per_update = 8;
-  o.total_episodes = 2 * 8 * 4;
+  o.total_episodes = 2 * 8 * 40;  // about 38 updates of 16 episodes
+  o.lr = 1e-3;
   trainers::BrRequest req;
   req.scenario = &s;
   req.init = 1;
@@ -222,7 +224,9 @@ TEST(Ppo, OpponentRoleValueIsMinusTheEgoRobustness) {
   const trainers::BestResponse br = trainers::PpoBestResponse(o).train(req);
   const double rho = trainers::expected_robustness(s, 1, ego, {br.policy, {1.0}}, torch::kFloat);
   EXPECT_NEAR(br.value, -rho, 1e-5);
-  EXPECT_GE(br.value, br.curve.front());  // the kept checkpoint is the best one evaluated
+  std::printf("opponent PPO: value %.4f, after the first update %.4f\n", br.value,
+              br.curve.front());
+  EXPECT_GT(br.value, br.curve.front() + 0.05);
 }
 
 TEST(Ppo, LearnsToReachFromTheTerminalRewardAlone) {

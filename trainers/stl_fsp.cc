@@ -55,13 +55,22 @@ std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t i
                          policies::LstmStack::concat(opp), all, options, simulated_steps);
 }
 
+std::vector<int64_t> played_members(const std::vector<double>& weights) {
+  std::vector<int64_t> members;
+  for (size_t i = 0; i < weights.size(); ++i) {
+    if (weights[i] > 0) members.push_back(static_cast<int64_t>(i));
+  }
+  return members;
+}
+
 policies::MixturePolicy played_mixture(const std::vector<policies::LstmStack>& parts,
                                        const std::vector<double>& weights) {
   STLGAME_CHECK(parts.size() == weights.size(), "one weight per component");
   std::vector<policies::LstmStack> kept;
   std::vector<double> kept_weights;
-  for (size_t i = 0; i < parts.size(); ++i) {
-    if (weights[i] > 0) kept.push_back(parts[i]), kept_weights.push_back(weights[i]);
+  for (const int64_t i : played_members(weights)) {
+    kept.push_back(parts[static_cast<size_t>(i)]);
+    kept_weights.push_back(weights[static_cast<size_t>(i)]);
   }
   STLGAME_CHECK(!kept.empty(), "a mixture with weight");
   return {policies::LstmStack::concat(kept), kept_weights};

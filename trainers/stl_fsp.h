@@ -33,9 +33,11 @@ std::vector<double> population_payoffs(const envs::Scenario& scenario, int64_t i
 
 // The mixture of `parts` with `weights` (one each), components of zero weight left out:
 // they cannot be played, and a BR against the mixture would simulate their rows for
-// nothing (the 'nash' rule's averages have small supports).
+// nothing (the 'nash' rule's averages have small supports). Component c of the result is
+// parts[played_members(weights)[c]].
 policies::MixturePolicy played_mixture(const std::vector<policies::LstmStack>& parts,
                                        const std::vector<double>& weights);
+std::vector<int64_t> played_members(const std::vector<double>& weights);
 
 struct StlFspOptions {
   int64_t init = 0;  // initial-condition pair

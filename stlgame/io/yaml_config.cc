@@ -146,8 +146,6 @@ YAML::Node parse_yaml(const std::string& text, const std::string& source) {
 void rethrow_naming_source(const std::string& source) {
   try {
     throw;
-  } catch (const SpecSyntaxError&) {
-    throw;
   } catch (const UserError& e) {
     const std::string message = e.what();
     if (message.rfind(source, 0) == 0) throw;

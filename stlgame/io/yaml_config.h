@@ -55,8 +55,8 @@ YAML::Node parse_yaml(const std::string& text, const std::string& source);
 
 // Runs `read` (which parses one file's text) and prefixes the message of any UserError it
 // throws with "SOURCE: ", so that a bad key or value names the file it is in (a run folder
-// has two YAML files, and `eval` reads a scenario beside a run's). A spec syntax error is
-// rethrown as it is, with its caret line; a message that already names the file is kept.
+// has two YAML files, and `eval` reads a scenario beside a run's). A message that already
+// starts with the file's name (parse_yaml's "SOURCE:LINE:COL: YAML syntax error") is kept.
 template <typename Read>
 auto naming_source(const std::string& source, Read&& read) -> decltype(read());
 
