@@ -549,17 +549,24 @@ trainers::BrRequest br_request(const envs::Scenario& s, const policies::MixtureP
   return req;
 }
 
+// A fixed mixture of two random vehicle policies (float, hidden 32), drawn from `gen`.
+policies::MixturePolicy random_pair(at::Generator& gen, double first_weight) {
+  return {policies::LstmStack::random(2, {10, 2, 32}, gen, torch::kFloat),
+          {first_weight, 1.0 - first_weight}};
+}
+trainers::GradientBrOptions one_restart(int epochs) {
+  trainers::GradientBrOptions options;
+  options.epochs = epochs;
+  options.restarts = 1;
+  return options;
+}
+
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   const envs::Scenario s =
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
   at::Generator gen = at::detail::createCPUGenerator(1);
-  const policies::LstmShape shape{10, 2, 32};
-  policies::MixturePolicy opp{policies::LstmStack::random(2, shape, gen, torch::kFloat),
-                              {0.5, 0.5}};
-  trainers::GradientBrOptions options;
-  options.epochs = 60;
-  options.restarts = 1;
-  const trainers::GradientBestResponse oracle(options);
+  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const trainers::GradientBestResponse oracle(one_restart(60));
   const trainers::BestResponse br = oracle.train(br_request(s, opp, trainers::Role::kEgo, 4));
   ASSERT_EQ(br.curve.size(), 61u);
   EXPECT_GT(br.value, br.curve.front() + 0.1);
@@ -574,13 +581,8 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
 TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {
   const envs::Scenario s = pursuit_scenario();
   at::Generator gen = at::detail::createCPUGenerator(2);
-  const policies::LstmShape shape{10, 2, 32};
-  policies::MixturePolicy ego{policies::LstmStack::random(2, shape, gen, torch::kFloat),
-                              {0.25, 0.75}};
-  trainers::GradientBrOptions options;
-  options.epochs = 60;
-  options.restarts = 1;
-  const trainers::BestResponse br = trainers::GradientBestResponse(options).train(
+  const policies::MixturePolicy ego = random_pair(gen, 0.25);
+  const trainers::BestResponse br = trainers::GradientBestResponse(one_restart(60)).train(
       br_request(s, ego, trainers::Role::kOpp, 4));
   ASSERT_EQ(br.curve.size(), 61u);
   EXPECT_GT(br.value, br.curve.front() + 0.05);
@@ -595,13 +597,9 @@ TEST(GradientBestResponse, WarmStartBeginsAtTheGivenPolicy) {
   const envs::Scenario s =
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
   at::Generator gen = at::detail::createCPUGenerator(6);
-  const policies::LstmShape shape{10, 2, 32};
-  policies::MixturePolicy opp{policies::LstmStack::random(2, shape, gen, torch::kFloat),
-                              {0.5, 0.5}};
-  const policies::LstmStack warm = policies::LstmStack::random(1, shape, gen, torch::kFloat);
-  trainers::GradientBrOptions options;
-  options.epochs = 0;
-  options.restarts = 1;
+  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const policies::LstmStack warm = policies::LstmStack::random(1, {10, 2, 32}, gen, torch::kFloat);
+  trainers::GradientBrOptions options = one_restart(0);
   options.warm_start = true;
   trainers::BrRequest req = br_request(s, opp, trainers::Role::kEgo, 0);
   req.warm_start = warm;
