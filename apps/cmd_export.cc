@@ -118,9 +118,10 @@ void register_export_command(CLI::App& app) {
       cmd->add_option("--iteration", args->iteration,
                       "the averages of iteration k, components 0..k (default: the final averages)")
           ->check(CLI::NonNegativeNumber);
-  CLI::Option* br = cmd->add_option(
-      "--br", args->br, "the single policy k instead (policies/ROLE_00k.pt; 0 = initial)")
-      ->check(CLI::NonNegativeNumber);
+  CLI::Option* br =
+      cmd->add_option("--br", args->br,
+                      "the single policy k instead (policies/ROLE_00k.pt; 0 = initial)")
+          ->check(CLI::NonNegativeNumber);
   it->excludes(br);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
       ->required();

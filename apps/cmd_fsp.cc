@@ -53,7 +53,7 @@ struct FspArgs {
   std::string out;
   std::string resume;
   bool plots = true;
-  bool iterations_given = false;  // on --resume, only an explicit --iterations extends a run
+  bool iterations_given = false;   // on --resume, only an explicit --iterations extends a run
   std::vector<std::string> given;  // the config keys set on the command line
 };
 
@@ -67,8 +67,9 @@ void check_resume_flags(const FspArgs& args, const FspConfig& saved, const std::
   for (const std::string& key : args.given) {
     if (key == "iterations") continue;
     if (got.at(key) != want.at(key)) {
-      throw UserError(flag_name(key) + " " + got.at(key) + " differs from the run's " + want.at(key) +
-                      " (" + dir + "/config.yaml): a resumed run keeps its settings; start a " +
+      throw UserError(flag_name(key) + " " + got.at(key) + " differs from the run's " +
+                      want.at(key) + " (" + dir +
+                      "/config.yaml): a resumed run keeps its settings; start a " +
                       "new run with --out to change them");
     }
   }
@@ -240,8 +241,8 @@ class Progress {
                    opp_.epoch, opp_.epochs, opp_.best_value);
     } else if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
       std::fprintf(stderr, "[%s] iteration %d/%d BR %s step %d/%d best %.4f\n", tag_,
-                   iteration_ + 1, iterations_, trainers::to_string(p.role).c_str(), p.epoch, p.epochs,
-                   p.best_value);
+                   iteration_ + 1, iterations_, trainers::to_string(p.role).c_str(), p.epoch,
+                   p.epochs, p.best_value);
     }
   }
   void end_iteration(const trainers::IterationSummary& s, int done_this_session) {
@@ -252,8 +253,8 @@ class Progress {
     std::fprintf(stderr,
                  "%s[%s] iteration %d/%d  exploitability %.4f (gain ego %.4f, opp %.4f)  "
                  "U(avg,avg) %.4f  %.1fs  ETA %.0fs\n",
-                 live_ ? "\r" : "", tag_, s.iteration + 1, iterations_, s.exploitability, s.gain_ego,
-                 s.gain_opp, s.average_value, s.wall_seconds, eta);
+                 live_ ? "\r" : "", tag_, s.iteration + 1, iterations_, s.exploitability,
+                 s.gain_ego, s.gain_opp, s.average_value, s.wall_seconds, eta);
   }
 
  private:
@@ -298,15 +299,15 @@ void run_fsp(FspArgs args) {
     if (!path_exists(dir + "/config.yaml")) {
       throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
     }
-    const int more = config.iterations;
+    const int requested_iterations = args.config.iterations;  // --iterations, if given
     config = FspConfig::from_yaml(io::read_text_file(dir + "/config.yaml"), dir + "/config.yaml");
     check_resume_flags(args, config, dir);
-    if (args.iterations_given && more < config.iterations) {
-      throw UserError("--iterations " + std::to_string(more) + " is below the run's " +
-                      std::to_string(config.iterations) + " (" + dir +
+    if (args.iterations_given && requested_iterations < config.iterations) {
+      throw UserError("--iterations " + std::to_string(requested_iterations) +
+                      " is below the run's " + std::to_string(config.iterations) + " (" + dir +
                       "/config.yaml): --iterations with --resume only extends a run");
     }
-    if (args.iterations_given) config.iterations = more;
+    if (args.iterations_given) config.iterations = requested_iterations;
   } else {
     config.check_given_flags_apply(args.given);
   }

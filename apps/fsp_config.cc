@@ -160,8 +160,8 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
   // hand-edited config.yaml.
   for (const std::string& key : given) {
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
-    const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
-                          key == "warm_start_from";
+    const bool grad_key =
+        key == "lr" || key == "train_semantics" || key == "temperature" || key == "warm_start_from";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");
@@ -171,8 +171,10 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
                       (key == "lr" ? std::string(" (--ppo-lr)") : std::string()));
     }
     if (br == "ppo" && budget_key && ppo_episodes > 0) {
-      throw UserError(flag(key) + " sets the PPO budget only when --ppo-episodes is 0; "
-                      "--ppo-episodes " + std::to_string(ppo_episodes) + " fixes it");
+      throw UserError(flag(key) +
+                      " sets the PPO budget only when --ppo-episodes is 0; "
+                      "--ppo-episodes " +
+                      std::to_string(ppo_episodes) + " fixes it");
     }
   }
 }

@@ -6,7 +6,6 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
-
 #include "envs/scenario.h"
 #include "stlgame/threads.h"
 #include "tests/test_config.h"
@@ -65,8 +64,8 @@ BENCHMARK_CAPTURE(BM_BrEpoch, drones, std::string("drones"))
     ->Arg(50)
     ->Unit(benchmark::kMillisecond);
 
-void BM_FspIteration(benchmark::State& state, const std::string& game, int components,
-                     int restarts, const std::string& method) {
+void BM_FspIteration(benchmark::State& state, const std::string& game, int components, int restarts,
+                     const std::string& method) {
   const auto& s = scenario(game);
   trainers::GradientBrOptions options;  // defaults: 200 epochs, LSE 10
   options.restarts = restarts;

@@ -169,8 +169,7 @@ class LstmStepFunction : public torch::autograd::Function<LstmStepFunction> {
     if (grads[0].defined()) {
       const at::Tensor du = t.defined() ? grads[0] * half * (1 - t * t) : grads[0];
       head = layout_linear_backward(l, count, offsets, du, h_next, hw, true,
-                                    ctx->needs_input_grad(5),
-                                    ctx->needs_input_grad(6));
+                                    ctx->needs_input_grad(5), ctx->needs_input_grad(6));
       dh = dh + head.dx;
     }
     dh = dh.contiguous();

@@ -19,15 +19,15 @@
 #include "envs/drones.h"
 #include "envs/scenario.h"
 #include "envs/vehicles.h"
+#include "policies/actor.h"
 #include "policies/lstm_policy.h"
 #include "stlgame/error.h"
-#include "stlgame/io/files.h"
 #include "stlgame/fast_math.h"
 #include "stlgame/fused.h"
+#include "stlgame/io/files.h"
 #include "stlgame/threads.h"
 #include "tests/scenarios.h"
 #include "tests/test_config.h"
-#include "policies/actor.h"
 #include "trainers/best_response.h"
 #include "trainers/rollout.h"
 #include "trainers/stl_fsp.h"
@@ -163,14 +163,14 @@ TEST(Scenario, DroneSpecMatchesHandWrittenEvaluation) {
   for (int t = 0; t < T; ++t) {
     const double* p = e[t];
     reach = std::max(reach, box(p, {1.5, 1.5, 0.0}, {2.5, 2.5, 0.5}));
-    const double d2 = std::pow(p[0] - o[t][0], 2) + std::pow(p[1] - o[t][1], 2) +
-                      std::pow(p[2] - o[t][2], 2);
+    const double d2 =
+        std::pow(p[0] - o[t][0], 2) + std::pow(p[1] - o[t][1], 2) + std::pow(p[2] - o[t][2], 2);
     safe = std::min(safe, std::min(-box(p, {0.0, 0.0, 0.0}, {1.0, 1.0, 2.0}), d2 - 0.04));
     // a -> b is max(-a, b); the zones constrain x only, so their boxes are intervals.
-    zone1 = std::min(zone1, std::max(-std::min(p[0] + 1.0, 1.0 - p[0]),
-                                     std::min(p[2] - 1.0, 5.0 - p[2])));
-    zone2 = std::min(zone2, std::max(-std::min(p[0] - 1.0, 3.0 - p[0]),
-                                     std::min(p[2] - 0.0, 3.0 - p[2])));
+    zone1 = std::min(zone1,
+                     std::max(-std::min(p[0] + 1.0, 1.0 - p[0]), std::min(p[2] - 1.0, 5.0 - p[2])));
+    zone2 = std::min(zone2,
+                     std::max(-std::min(p[0] - 1.0, 3.0 - p[0]), std::min(p[2] - 0.0, 3.0 - p[2])));
   }
   const double expected = std::min({reach, safe, zone1, zone2});
   const auto rho = stl::robustness(s.spec, s.game->signals(ego, opp)).rho.item<double>();
@@ -313,8 +313,7 @@ TEST(Rollout, EachPlayerObservesItsOwnStateFirst) {
       envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
   const auto opts = torch::TensorOptions().dtype(torch::kDouble);
   RecordingActor ego(torch::tensor({0.5, 1.0}, opts)), opp(torch::tensor({-0.25, 2.0}, opts));
-  const auto r =
-      trainers::rollout(s, 1, 1, ego, opp, {stl::Semantics::kHard, 1.0}, opts);
+  const auto r = trainers::rollout(s, 1, 1, ego, opp, {stl::Semantics::kHard, 1.0}, opts);
   ASSERT_EQ(ego.seen.size(), 49u);
   ASSERT_EQ(opp.seen.size(), 49u);
   EXPECT_EQ(r.simulated_steps, 49);
@@ -582,12 +581,11 @@ TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {
   const envs::Scenario s = pursuit_scenario();
   at::Generator gen = at::detail::createCPUGenerator(2);
   const policies::MixturePolicy ego = random_pair(gen, 0.25);
-  const trainers::BestResponse br = trainers::GradientBestResponse(one_restart(60)).train(
-      br_request(s, ego, trainers::Role::kOpp, 4));
+  const trainers::BestResponse br = trainers::GradientBestResponse(one_restart(60))
+                                        .train(br_request(s, ego, trainers::Role::kOpp, 4));
   ASSERT_EQ(br.curve.size(), 61u);
   EXPECT_GT(br.value, br.curve.front() + 0.05);
-  const double rho =
-      trainers::expected_robustness(s, 1, ego, {br.policy, {1.0}}, torch::kFloat);
+  const double rho = trainers::expected_robustness(s, 1, ego, {br.policy, {1.0}}, torch::kFloat);
   EXPECT_NEAR(rho, -br.value, 1e-5);
 }
 

@@ -8,8 +8,8 @@
 
 #include "envs/scenario.h"
 #include "stlgame/error.h"
-#include "stlgame/io/files.h"
 #include "stlgame/io/csv.h"
+#include "stlgame/io/files.h"
 #include "stlgame/io/yaml_config.h"
 #include "stlgame/stl/formula.h"
 #include "stlgame/stl/parser.h"
@@ -60,7 +60,10 @@ TEST(FuzzRegression, NullYamlKeyStillNamesTheKey) {
 // Found by fuzz_config: yaml-cpp's message for a bad escape quotes the offending byte, a
 // line break included, so "error: ..." spanned two lines. Every UserError is one line now.
 TEST(FuzzRegression, ErrorMessagesAreOneLine) {
-  EXPECT_EQ(UserError("a\nb\rc\x1b" "d\te\x7f").what(), std::string("a\\nb\\rc\\x1bd\te\\x7f"));
+  EXPECT_EQ(UserError("a\nb\rc\x1b"
+                      "d\te\x7f")
+                .what(),
+            std::string("a\\nb\\rc\\x1bd\te\\x7f"));
   const std::string yaml_msg = user_error_of([] { io::parse_yaml("a: \"\\\x01\"\n", "t.yaml"); });
   EXPECT_NE(yaml_msg.find("YAML syntax error"), std::string::npos) << yaml_msg;
   const std::string key_msg = user_error_of([] {

@@ -105,7 +105,8 @@ TEST(Ppo, SquashedGaussianLogProbIsTheActionDensity) {
     const double log_gauss = -0.5 * (x - m) * (x - m) / (s * s) - ls - 0.5 * std::log(2 * M_PI);
     far_expected += log_gauss - std::log(h) - (std::log(4.0) - 2 * std::abs(x));
   }
-  const double far_got = policies::squashed_gaussian_log_prob(far, mu, log_std, half).item<double>();
+  const double far_got =
+      policies::squashed_gaussian_log_prob(far, mu, log_std, half).item<double>();
   EXPECT_NEAR(far_got, far_expected, 1e-9 * std::abs(far_expected));
 }
 
@@ -157,8 +158,7 @@ SampledEpisodes sample_episodes(const policies::GaussianLstmPolicy& policy, int6
       policy, batch, out.space.low, out.space.high, out.space.obs_scale, gen);
   policies::LstmEpisode still(opp, torch::Tensor(), false, batch, out.space.low, out.space.high,
                               out.space.obs_scale);
-  trainers::rollout(out.scenario, 0, batch, *out.trainee, still, {stl::Semantics::kHard, 1.0},
-                    opt);
+  trainers::rollout(out.scenario, 0, batch, *out.trainee, still, {stl::Semantics::kHard, 1.0}, opt);
   return out;
 }
 
@@ -208,8 +208,8 @@ TEST(Ppo, OrthogonalInitHasOrthonormalColumnsTimesGain) {
 TEST(Ppo, OpponentRoleLearnsToMinimiseRobustness) {
   const envs::Scenario s = test::pursuit_scenario();
   at::Generator gen = at::detail::createCPUGenerator(8);
-  const policies::MixturePolicy ego{
-      policies::LstmStack::random(2, {10, 2, 16}, gen, torch::kFloat), {0.4, 0.6}};
+  const policies::MixturePolicy ego{policies::LstmStack::random(2, {10, 2, 16}, gen, torch::kFloat),
+                                    {0.4, 0.6}};
   PpoOptions o;
   o.hidden = 16;
   o.episodes_per_update = 8;

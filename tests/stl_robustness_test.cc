@@ -404,9 +404,7 @@ PathResult evaluate(const Formula& f, const at::Tensor& x, const at::Tensor& y,
   const at::Tensor finite = at::isfinite(trace);
   const at::Tensor loss = (at::where(finite, trace, at::zeros_like(trace)) * weights).sum();
   if (loss.requires_grad()) loss.backward();
-  auto grad = [](const at::Tensor& v) {
-    return v.grad().defined() ? v.grad() : at::zeros_like(v);
-  };
+  auto grad = [](const at::Tensor& v) { return v.grad().defined() ? v.grad() : at::zeros_like(v); };
   return {trace.detach(), grad(xg), grad(yg)};
 }
 
@@ -421,7 +419,9 @@ double max_relative_error(const at::Tensor& got, const at::Tensor& want) {
 
 void expect_same(const PathResult& got, const PathResult& want, double tol) {
   ASSERT_TRUE(at::equal(at::isfinite(got.trace), at::isfinite(want.trace)))
-      << "got\n" << got.trace << "\nwant\n" << want.trace;
+      << "got\n"
+      << got.trace << "\nwant\n"
+      << want.trace;
   EXPECT_TRUE(at::equal(got.trace.masked_select(at::isinf(got.trace)),
                         want.trace.masked_select(at::isinf(want.trace))));
   EXPECT_FALSE(at::isnan(got.grad_x).any().item<bool>());
@@ -479,19 +479,19 @@ TEST(RobustnessKernels, MatchTensorOpFallbackInFloat32) {
 TEST(RobustnessKernels, MatchTensorOpFallbackOnEdgeCases) {
   const Expr x = signal("x"), y = signal("y");
   const std::vector<Formula> formulas = {
-      always(x >= 0, {0, 100}),                  // window longer than T
-      eventually(x >= 0, {3, 5}),                // a > 0
-      eventually(x >= 0, {3, std::nullopt}),     // a > 0, unbounded
-      always(x >= 0, {9, 12}),                   // a past the end for short traces
-      always(x >= 0, {0, 0}),                    // one-sample window
-      eventually(x >= 0.3, {2, 2}),              // a shift
-      until(x >= -0.5, y >= 0.2, {0, 4}),        // bounded until
-      until(x >= -0.5, y >= 0.2, {2, 6}),        // a > 0
-      until(x >= -0.5, y >= 0.2),                // unbounded
+      always(x >= 0, {0, 100}),               // window longer than T
+      eventually(x >= 0, {3, 5}),             // a > 0
+      eventually(x >= 0, {3, std::nullopt}),  // a > 0, unbounded
+      always(x >= 0, {9, 12}),                // a past the end for short traces
+      always(x >= 0, {0, 0}),                 // one-sample window
+      eventually(x >= 0.3, {2, 2}),           // a shift
+      until(x >= -0.5, y >= 0.2, {0, 4}),     // bounded until
+      until(x >= -0.5, y >= 0.2, {2, 6}),     // a > 0
+      until(x >= -0.5, y >= 0.2),             // unbounded
       until(x >= -0.5, y >= 0.2, {3, std::nullopt}),
-      until(x >= -0.5, y >= 0.2, {0, 40}),       // longer than T
+      until(x >= -0.5, y >= 0.2, {0, 40}),  // longer than T
       until(x >= -0.5, y >= 0.2, {7, 7}),
-      until(True(), y >= 0, {0, 3}),             // the sentinel inside LSE windows
+      until(True(), y >= 0, {0, 3}),  // the sentinel inside LSE windows
       until(x >= 0, False(), {1, 3}),
       always(False() || (x >= 0), {0, 3}),
       eventually(always(x >= 0, {2, 3}), {0, 2}) && until(y >= 0, x >= 0.1, {1, 2}),
@@ -557,8 +557,8 @@ TEST(RobustnessKernels, AreUsedOnCpuAndTheFallbackCanBeForced) {
 
 TEST(RobustnessKernels, DoubleBackwardIsAnError) {
   const at::Tensor x = torch::randn({2, 30}, torch::kDouble).requires_grad_(true);
-  const Robustness r = robustness(eventually(signal("x") >= 0, {0, 5}), {{"x", x}},
-                                  {Semantics::kLse, 10.0});
+  const Robustness r =
+      robustness(eventually(signal("x") >= 0, {0, 5}), {{"x", x}}, {Semantics::kLse, 10.0});
   EXPECT_THROW(torch::autograd::grad({r.rho.sum()}, {x}, {}, /*retain_graph=*/true,
                                      /*create_graph=*/true),
                c10::Error);

@@ -31,7 +31,6 @@
 
 namespace stlgame::stl {
 
-
 namespace {
 
 using at::Tensor;
@@ -111,8 +110,8 @@ class Evaluator {
         return full(-big_);
       case FormulaKind::kPredicate: {
         const bool ge = n.cmp == Comparison::kGe || n.cmp == Comparison::kGt;
-        Tensor margin = ge ? difference(*n.lhs_expr, *n.rhs_expr)
-                           : difference(*n.rhs_expr, *n.lhs_expr);
+        Tensor margin =
+            ge ? difference(*n.lhs_expr, *n.rhs_expr) : difference(*n.rhs_expr, *n.lhs_expr);
         margin = margin.expand({batch_, length_});
         // Keep LSE inputs finite (log(0) in an expression would otherwise reach it).
         if (hard_) return margin;

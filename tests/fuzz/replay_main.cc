@@ -16,7 +16,6 @@
 
 #include "tests/fuzz/fuzz_common.h"
 
-
 namespace {
 
 bool is_dir(const std::string& p) {
