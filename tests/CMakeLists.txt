@@ -72,6 +72,9 @@ add_test(NAME run_folder_faults
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(run_folder_faults PROPERTIES TIMEOUT 600)
 
+# Every tracked C++ file is as clang-format (.clang-format) writes it.
+add_test(NAME format COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format_test.sh ${PROJECT_SOURCE_DIR})
+
 # scripts/ and benchmarks/: --help on every script, bad arguments refused before any
 # output is written.
 add_test(NAME scripts_cli
