@@ -66,6 +66,20 @@ if ls "$src"/docs/scripts_cli_test_figure.* >/dev/null 2>&1; then
 fi
 expect_error exploitability_table_missing "exploit_final.json does not exist" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/empty"
+# A check left from before the run was extended (iteration 1 of a 2-iteration run).
+mkdir -p "$tmp/stale"
+printf '%s\n' "iteration,exploitability,average_value,wall_seconds,cumulative_simulated_steps" \
+  "0,1.0,-0.5,1.0,10" "1,0.5,-0.4,1.0,20" > "$tmp/stale/exploitability.csv"
+echo '{"iteration": 1, "exploitability": 0.9, "gain_ego": 0.5, "gain_opp": 0.4}' \
+  > "$tmp/stale/exploit_final.json"
+expect_error exploitability_table_stale_check "checked iteration 1, but the run has 2" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale"
+echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.5, "gain_opp": 0.4}' \
+  > "$tmp/stale/exploit_final.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" > "$tmp/out" 2>&1 ||
+   ! grep -qF "| 0.900 (0.500, 0.400) |" "$tmp/out"; then
+  echo "FAIL exploitability_table_current_check:"; cat "$tmp/out"; fail=1
+fi
 expect_error table1_game "invalid choice: 'chess'" \
   "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
 expect_error table1_missing "nash_seen.json does not exist" \
