@@ -85,6 +85,41 @@ void check_not_double_backward() {
               "stlgame STL kernels: double backward (create_graph=true) is not supported");
 }
 
+// What the [batch, length] backward passes start from: the saved tensors and the incoming
+// gradient, made contiguous.
+struct BackwardInputs {
+  torch::autograd::variable_list saved;
+  at::Tensor g;
+  int64_t batch, length;
+};
+
+BackwardInputs backward_inputs(torch::autograd::AutogradContext* ctx,
+                               const torch::autograd::variable_list& grad_outputs) {
+  check_not_double_backward();
+  at::Tensor g = grad_outputs[0].contiguous();
+  const int64_t batch = g.size(0), length = g.size(1);
+  return {ctx->get_saved_variables(), std::move(g), batch, length};
+}
+
+// The hard semantics' backward: output t of a row takes its value from the input src[t]
+// (negative: from none), so its gradient goes there. Neighbouring outputs mostly share
+// their source; each run is summed in a register and added once, rather than chaining
+// read-modify-writes through one memory slot. add(source, sum) does the adding.
+template <typename scalar_t, typename Source, typename Add>
+void scatter_source_runs(const Source* src, const scalar_t* g, int64_t length, const Add& add) {
+  Source current = -1;
+  double acc = 0.0;
+  for (int64_t t = 0; t < length; ++t) {
+    if (src[t] != current) {
+      if (current >= 0) add(current, acc);
+      current = src[t];
+      acc = 0.0;
+    }
+    acc += static_cast<double>(g[t]);
+  }
+  if (current >= 0) add(current, acc);
+}
+
 // log(e^x + e^y), stable for any finite x, y.
 inline double log_add(double x, double y) {
   const double hi = std::max(x, y), lo = std::min(x, y);
@@ -542,10 +577,10 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
   }
 
   static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
-    check_not_double_backward();
-    const variable_list saved = ctx->get_saved_variables();
-    const Tensor g = grad_outputs[0].contiguous();
-    const int64_t batch = g.size(0), length = g.size(1);
+    const BackwardInputs in = backward_inputs(ctx, grad_outputs);
+    const variable_list& saved = in.saved;
+    const Tensor& g = in.g;
+    const int64_t batch = in.batch, length = in.length;
     const int64_t a = ctx->saved_data["a"].toInt();
     const int64_t w = ctx->saved_data["w"].toInt();
     Tensor gx;
@@ -559,20 +594,9 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           for (int64_t r = begin; r < end; ++r) {
             const int64_t o = r * length;
-            // Neighbouring windows mostly share their arg-max: sum each run in a register
-            // rather than chaining read-modify-writes through one memory slot.
-            Index current = -1;
-            double acc = 0.0;
-            for (int64_t t = 0; t < length; ++t) {
-              const Index i = pi[o + t];
-              if (i != current) {
-                if (current >= 0) px[o + current] += static_cast<scalar_t>(acc);
-                current = i;
-                acc = 0.0;
-              }
-              acc += static_cast<double>(pg[o + t]);
-            }
-            if (current >= 0) px[o + current] += static_cast<scalar_t>(acc);
+            scatter_source_runs(pi + o, pg + o, length, [&](Index i, double sum) {
+              px[o + i] += static_cast<scalar_t>(sum);
+            });
           }
         });
       });
@@ -1032,10 +1056,10 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
   }
 
   static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
-    check_not_double_backward();
-    const variable_list saved = ctx->get_saved_variables();
-    const Tensor g = grad_outputs[0].contiguous();
-    const int64_t batch = g.size(0), length = g.size(1);
+    const BackwardInputs in = backward_inputs(ctx, grad_outputs);
+    const variable_list& saved = in.saved;
+    const Tensor& g = in.g;
+    const int64_t batch = in.batch, length = in.length;
     const int64_t a = ctx->saved_data["a"].toInt();
     const int64_t last = ctx->saved_data["last"].toInt();
     const bool head_is_phi = ctx->saved_data["head_is_phi"].toBool();
@@ -1055,24 +1079,10 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
         for_each_row_range(batch, length, [&](int64_t begin, int64_t end) {
           for (int64_t r = begin; r < end; ++r) {
             const int64_t o = r * length;
-            // Runs of outputs with one source are summed first, as in the window backward.
-            Index current = -1;
-            double acc = 0.0;
-            auto flush = [&] {
-              if (current >= 0) {
-                out[current / length][o + current % length] += static_cast<scalar_t>(acc);
-              }
-            };
-            for (int64_t t = 0; t < length; ++t) {
-              const Index s = ps[o + t];
-              if (s != current) {
-                flush();
-                current = s;
-                acc = 0.0;
-              }
-              acc += static_cast<double>(pg[o + t]);
-            }
-            flush();
+            // A source s names input s / length (phi, psi, head) at step s % length.
+            scatter_source_runs(ps + o, pg + o, length, [&](Index s, double sum) {
+              out[s / length][o + s % length] += static_cast<scalar_t>(sum);
+            });
           }
         });
       });
