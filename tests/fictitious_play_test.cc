@@ -197,13 +197,16 @@ TEST_P(RestrictedGameFromARun, GivesACertifiedEquilibrium) {
 
 INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
                          ::testing::Values("restricted_game_vehicles_52.txt",
-                                           "restricted_game_vehicles_33.txt"));
+                                           "restricted_game_vehicles_33.txt",
+                                           "restricted_game_vehicles_127.txt"));
 
 TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
   // Entries from a handful of values, rows and columns duplicated: every kind of tie.
+  // The last trials are of the size of late restricted games (up to 201 x 201).
   std::srand(11);
-  for (int trial = 0; trial < 200; ++trial) {
-    const int m = 2 + std::rand() % 40, n = 2 + std::rand() % 40;
+  for (int trial = 0; trial < 206; ++trial) {
+    const int m = trial < 200 ? 2 + std::rand() % 40 : 120 + std::rand() % 82;
+    const int n = trial < 200 ? 2 + std::rand() % 40 : 120 + std::rand() % 82;
     Eigen::MatrixXd a = (Eigen::MatrixXd::Random(m, n) * 2).array().round() / 2;
     for (int d = 0; d < m / 3; ++d) a.row(std::rand() % m) = a.row(std::rand() % m).eval();
     for (int d = 0; d < n / 3; ++d) a.col(std::rand() % n) = a.col(std::rand() % n).eval();

@@ -15,6 +15,7 @@ namespace {
 // degenerate restricted games of FSP runs (many near-duplicate policies).
 constexpr double kPivotTol = 1e-9;
 constexpr double kCostTol = 1e-11;  // reduced costs above -kCostTol count as optimal
+constexpr double kTieTol = 1e-12;   // ratio-test entries this close (relative) are tied
 constexpr int kRefreshEvery = 32;   // pivots between reinversions
 
 // The simplex tableau of  max 1^T v  s.t.  B v + s = 1,  v, s >= 0,  with the basis kept
@@ -46,28 +47,32 @@ class Tableau {
     t_.row(m_).head(n_).array() -= 1.0;
   }
 
-  // Bland's rule: the lowest-index improving column; -1 when optimal.
+  // Dantzig's rule: the column with the most negative reduced cost; -1 when optimal.
+  // (Bland's lowest-index rule also never cycles, but on the restricted games of FSP runs,
+  // with many tied payoffs, it stalled for over 13,000 degenerate pivots at one vertex.)
   Eigen::Index entering() const {
+    Eigen::Index enter = -1;
+    double most = -kCostTol;
     for (Eigen::Index j = 0; j < n_ + m_; ++j) {
-      if (t_(m_, j) < -kCostTol) return j;
+      if (t_(m_, j) < most) {
+        most = t_(m_, j);
+        enter = j;
+      }
     }
-    return -1;
+    return enter;
   }
 
-  // Minimum ratio over pivot elements above kPivotTol; among the rows within round-off of
-  // the minimum, the one whose basic variable has the lowest index (Bland). -1: unbounded.
+  // The lexicographic ratio test: among the rows with pivot element above kPivotTol, the
+  // one whose row [rhs, B^-1] / pivot is lexicographically smallest. The first entry is the
+  // usual minimum ratio; the rest break its ties as an infinitesimal perturbation of the
+  // right-hand side would, so every pivot gains, lexicographically, and the simplex cannot
+  // cycle whatever column enters. Rows of B^-1 are never proportional, so a strict order
+  // always exists; entries within round-off of each other count as tied. -1: unbounded.
   Eigen::Index leaving(Eigen::Index enter) const {
-    auto ratio = [&](Eigen::Index i) { return std::max(t_(i, n_ + m_), 0.0) / t_(i, enter); };
-    double best = std::numeric_limits<double>::infinity();
-    for (Eigen::Index i = 0; i < m_; ++i) {
-      if (t_(i, enter) > kPivotTol) best = std::min(best, ratio(i));
-    }
     Eigen::Index leave = -1;
     for (Eigen::Index i = 0; i < m_; ++i) {
-      if (t_(i, enter) <= kPivotTol || ratio(i) > best + 1e-12 * std::max(1.0, best)) continue;
-      if (leave < 0 || basis_[static_cast<size_t>(i)] < basis_[static_cast<size_t>(leave)]) {
-        leave = i;
-      }
+      if (t_(i, enter) <= kPivotTol) continue;
+      if (leave < 0 || lexicographically_less(i, leave, enter)) leave = i;
     }
     return leave;
   }
@@ -93,6 +98,22 @@ class Tableau {
   Eigen::VectorXd dual() const { return t_.row(m_).segment(n_, m_).transpose().cwiseMax(0.0); }
 
  private:
+  // Row a's [rhs, B^-1] / pivot against row b's, the rhs first (clamped at 0, as
+  // round-off can leave a degenerate basic value at -1e-17).
+  bool lexicographically_less(Eigen::Index a, Eigen::Index b, Eigen::Index enter) const {
+    const double pa = t_(a, enter), pb = t_(b, enter);
+    auto entry = [&](Eigen::Index row, double pivot, Eigen::Index k) {
+      return (k < 0 ? std::max(t_(row, n_ + m_), 0.0) : t_(row, n_ + k)) / pivot;
+    };
+    for (Eigen::Index k = -1; k < m_; ++k) {
+      const double x = entry(a, pa, k), y = entry(b, pb, k);
+      const double tol = kTieTol * std::max({1.0, std::abs(x), std::abs(y)});
+      if (x < y - tol) return true;
+      if (x > y + tol) return false;
+    }
+    return basis_[static_cast<size_t>(a)] < basis_[static_cast<size_t>(b)];
+  }
+
   Eigen::Index m_, n_;
   Eigen::MatrixXd full_;  // [B | I]
   std::vector<Eigen::Index> basis_;
