@@ -48,7 +48,7 @@ class Tableau {
 
   // Dantzig's rule: the column with the most negative reduced cost; -1 when optimal.
   // (Bland's lowest-index rule also never cycles, but on the restricted games of FSP runs,
-  // with many tied payoffs, it stalled for over 13,000 degenerate pivots at one vertex.)
+  // with many tied payoffs, it stalled at one degenerate vertex until the pivot limit.)
   Eigen::Index entering() const {
     Eigen::Index enter = -1;
     double most = -kCostTol;

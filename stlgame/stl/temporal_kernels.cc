@@ -85,22 +85,6 @@ void check_not_double_backward() {
               "stlgame STL kernels: double backward (create_graph=true) is not supported");
 }
 
-// What the [batch, length] backward passes start from: the saved tensors and the incoming
-// gradient, made contiguous.
-struct BackwardInputs {
-  torch::autograd::variable_list saved;
-  at::Tensor g;
-  int64_t batch, length;
-};
-
-BackwardInputs backward_inputs(torch::autograd::AutogradContext* ctx,
-                               const torch::autograd::variable_list& grad_outputs) {
-  check_not_double_backward();
-  at::Tensor g = grad_outputs[0].contiguous();
-  const int64_t batch = g.size(0), length = g.size(1);
-  return {ctx->get_saved_variables(), std::move(g), batch, length};
-}
-
 // The hard semantics' backward: output t of a row takes its value from the input src[t]
 // (negative: from none), so its gradient goes there. Neighbouring outputs mostly share
 // their source; each run is summed in a register and added once, rather than chaining
@@ -577,10 +561,10 @@ class WindowFunction : public torch::autograd::Function<WindowFunction> {
   }
 
   static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
-    const BackwardInputs in = backward_inputs(ctx, grad_outputs);
-    const variable_list& saved = in.saved;
-    const Tensor& g = in.g;
-    const int64_t batch = in.batch, length = in.length;
+    check_not_double_backward();
+    const variable_list saved = ctx->get_saved_variables();
+    const Tensor g = grad_outputs[0].contiguous();
+    const int64_t batch = g.size(0), length = g.size(1);
     const int64_t a = ctx->saved_data["a"].toInt();
     const int64_t w = ctx->saved_data["w"].toInt();
     Tensor gx;
@@ -1056,10 +1040,10 @@ class UntilFunction : public torch::autograd::Function<UntilFunction> {
   }
 
   static variable_list backward(AutogradContext* ctx, variable_list grad_outputs) {
-    const BackwardInputs in = backward_inputs(ctx, grad_outputs);
-    const variable_list& saved = in.saved;
-    const Tensor& g = in.g;
-    const int64_t batch = in.batch, length = in.length;
+    check_not_double_backward();
+    const variable_list saved = ctx->get_saved_variables();
+    const Tensor g = grad_outputs[0].contiguous();
+    const int64_t batch = g.size(0), length = g.size(1);
     const int64_t a = ctx->saved_data["a"].toInt();
     const int64_t last = ctx->saved_data["last"].toInt();
     const bool head_is_phi = ctx->saved_data["head_is_phi"].toBool();
