@@ -341,6 +341,7 @@ void run_fsp(FspArgs args) {
   trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
                                       dtype};
   fsp_options.warm_from_best_member = config.warm_start && config.warm_start_from == "best";
+  fsp_options.warm_members = static_cast<size_t>(config.warm_start_members);
   trainers::StlFspProblem problem(
       scenario, *oracle, fsp_options, dir + "/policies",
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
@@ -401,6 +402,7 @@ struct ExploitArgs {
   int epochs = 400;
   uint64_t seed = 12345;
   bool from_population = false;
+  int population_members = 1;  // with --from-population: seeded restarts, best members first
   std::string out;
 };
 
@@ -418,6 +420,10 @@ void run_exploit(const ExploitArgs& args) {
                     " finished iterations (0.." + std::to_string(done) + ")");
   }
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
+  if (args.population_members < 1) throw UserError("--population-members must be >= 1");
+  if (args.population_members > 1 && !args.from_population) {
+    throw UserError("--population-members needs --from-population");
+  }
   const std::string out =
       args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   check_writable(out, "--out");  // before the BRs train, not after
@@ -428,23 +434,24 @@ void run_exploit(const ExploitArgs& args) {
   trainers::GradientBrOptions br = gradient_options(config);
   br.restarts = args.restarts;
   br.epochs = args.epochs;
-  // Fresh BRs from scratch; --from-population adds one restart (restart 0) that starts
-  // from the best population member against the other's average.
+  // Fresh BRs from scratch; --from-population adds --population-members restarts (the
+  // first ones) that start from the best population members against the other's average.
+  const int seeded = args.from_population ? args.population_members : 0;
   br.warm_start = args.from_population;
-  if (args.from_population) br.restarts += 1;
+  br.restarts += seeded;
   const trainers::GradientBestResponse oracle(br);
   trainers::StlFspOptions fsp_options{config.init, args.seed, config.parallel_brs, config.hidden,
                                       br.dtype};
   fsp_options.warm_from_best_member = args.from_population;
+  fsp_options.warm_members = static_cast<size_t>(std::max(seeded, 1));
   trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
   Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
-               "[exploit] training fresh BRs (%d restarts from scratch%s x %d epochs) against "
-               "the averages of iteration %d\n",
-               args.restarts, args.from_population ? " + 1 from the best population member" : "",
-               br.epochs, k);
+               "[exploit] training fresh BRs (%d restarts from scratch + %d from the best "
+               "population members x %d epochs) against the averages of iteration %d\n",
+               args.restarts, seeded, br.epochs, k);
   // Iteration k of the same loop, from the averages it started with, computes exactly the
   // quantities the run logged; the averaging update that would follow is not needed.
   const trainers::IterationSummary s =
@@ -453,6 +460,7 @@ void run_exploit(const ExploitArgs& args) {
   j["run"] = dir;
   j["restarts"] = args.restarts;  // from scratch
   j["from_population"] = args.from_population;
+  j["population_members"] = seeded;
   j["epochs"] = br.epochs;
   j["seed"] = args.seed;
   j["logged_exploitability"] =
@@ -482,6 +490,10 @@ void register_exploit_command(CLI::App& app) {
   cmd->add_flag("--from-population", args->from_population,
                 "one more restart per BR, started from the population member that does best "
                 "against the other's average (so no gain is below 0)");
+  cmd->add_option("--population-members", args->population_members,
+                  "with --from-population: that many seeded restarts, from the best members "
+                  "down")
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
   cmd->callback([args]() { run_exploit(*args); });
 }
@@ -514,6 +526,10 @@ void register_fsp_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--warm-start", c.warm_start,
                 "start restart 0 from a policy of the role's population");
+  cmd->add_option("--warm-start-members", c.warm_start_members,
+                  "with --warm-start-from best: restarts 0..N-1 start from the N members that "
+                  "do best against the other's average")
+      ->capture_default_str();
   cmd->add_option("--warm-start-from", c.warm_start_from,
                   "with --warm-start: previous (the previous BR) | best (the member that does "
                   "best against the other's average)")

@@ -41,6 +41,7 @@ void visit(Self& c, Visitor&& v) {
   v("restarts", c.restarts);
   v("warm_start", c.warm_start);
   v("warm_start_from", c.warm_start_from);
+  v("warm_start_members", c.warm_start_members);
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
@@ -111,6 +112,14 @@ void FspConfig::validate() const {
   if (warm_start_from == "best" && !warm_start) {
     throw UserError("--warm-start-from best needs --warm-start");
   }
+  if (warm_start_members < 1 || warm_start_members > restarts) {
+    throw UserError("--warm-start-members must be in [1, --restarts] (" +
+                    std::to_string(restarts) + "), got " + std::to_string(warm_start_members));
+  }
+  if (warm_start_members > 1 && warm_start_from != "best") {
+    throw UserError("--warm-start-members " + std::to_string(warm_start_members) +
+                    " needs --warm-start --warm-start-from best: there is one previous BR");
+  }
   stl::parse_semantics(train_semantics);
   if (!(temperature > 0) || !std::isfinite(temperature)) {
     throw UserError("--temperature must be > 0");
@@ -161,7 +170,8 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
   for (const std::string& key : given) {
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
     const bool grad_key =
-        key == "lr" || key == "train_semantics" || key == "temperature" || key == "warm_start_from";
+        key == "lr" || key == "train_semantics" || key == "temperature" || key == "warm_start_from" ||
+                          key == "warm_start_members";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

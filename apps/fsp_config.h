@@ -27,6 +27,7 @@ struct FspConfig {
   int restarts = 4;
   bool warm_start = false;
   std::string warm_start_from = "previous";  // previous | best (the best population member)
+  int warm_start_members = 1;  // with best: the restarts started from the best members
   std::string train_semantics = "lse";
   double temperature = 10.0;
   int64_t opponent_samples = 0;

@@ -71,6 +71,8 @@ expect_error fsp_ppo_warm "--warm-start applies to --br grad only" fsp --scenari
 expect_error fsp_epochs "--epochs must be >= 1" fsp --scenario "$configs/vehicles.yaml" --epochs 0 --out "$tmp/run_ep"
 expect_error fsp_warm_from "--warm-start-from must be previous or best, got 'last'" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from last --out "$tmp/run_warm"
 expect_error fsp_warm_from_alone "--warm-start-from best needs --warm-start" fsp --scenario "$configs/vehicles.yaml" --warm-start-from best --out "$tmp/run_warm"
+expect_error fsp_warm_members_prev "--warm-start-members 2 needs --warm-start --warm-start-from best" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-members 2 --out "$tmp/run_warm"
+expect_error fsp_warm_members_many "--warm-start-members must be in [1, --restarts] (4), got 5" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from best --warm-start-members 5 --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"
 expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
 # A flag the chosen trainer never reads is refused, not recorded in config.yaml.

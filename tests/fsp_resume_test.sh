@@ -108,6 +108,19 @@ assert j["gain_ego"] >= -1e-5 and j["gain_opp"] >= -1e-5, j
 print(f"ok: exploit --from-population gains {j['gain_ego']:.4f}, {j['gain_opp']:.4f} >= 0")
 PY
 
+# --population-members 3 seeds three restarts from the three best members, the best
+# first, so the gains stay >= 0 and the JSON records the seeded count.
+"$bin" --threads 1 exploit --run "$tmp/whole" --restarts 1 --epochs 1 --from-population \
+  --population-members 3 --out "$tmp/pop3.json" >/dev/null 2>&1 ||
+  { echo "FAIL: exploit --population-members 3"; exit 1; }
+/usr/bin/python3 - "$tmp/pop3.json" <<'PY' || exit 1
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["population_members"] == 3 and j["restarts"] == 1, j
+assert j["gain_ego"] >= -1e-5 and j["gain_opp"] >= -1e-5, j
+print(f"ok: exploit --population-members 3 gains {j['gain_ego']:.4f}, {j['gain_opp']:.4f} >= 0")
+PY
+
 # state.json logs the averages each iteration measured (what `exploit --iteration k`
 # checks): policies 0..k, a probability vector each; uniform weights under the default rule.
 /usr/bin/python3 - "$tmp/whole/state.json" "$tmp/whole/config.yaml" <<'PY' || exit 1

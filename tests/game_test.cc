@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <fstream>
@@ -608,6 +609,76 @@ TEST(GradientBestResponse, WarmStartBeginsAtTheGivenPolicy) {
   ASSERT_EQ(br.curve.size(), 1u);
   EXPECT_NEAR(br.curve[0], trainers::expected_robustness(s, 1, {warm, {1.0}}, opp, torch::kFloat),
               1e-6);
+}
+
+// Several warm policies seed one restart each: with 0 epochs and no random restart left,
+// the BR is the better of the two, and its value that policy's expected robustness.
+TEST(GradientBestResponse, EachWarmPolicySeedsItsOwnRestart) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(8);
+  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const policies::LstmStack warm = policies::LstmStack::random(2, {10, 2, 32}, gen, torch::kFloat);
+  double value[2];
+  for (int64_t i = 0; i < 2; ++i) {
+    value[i] = trainers::expected_robustness(s, 1, {warm.slice(i, 1), {1.0}}, opp, torch::kFloat);
+  }
+  ASSERT_GT(std::abs(value[0] - value[1]), 1e-4) << "the test needs two distinguishable policies";
+  const int64_t better = value[1] > value[0] ? 1 : 0;
+  trainers::GradientBrOptions options = one_restart(0);
+  options.restarts = 2;
+  options.warm_start = true;
+  trainers::BrRequest req = br_request(s, opp, trainers::Role::kEgo, 0);
+  req.warm_start = warm;
+  const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
+  EXPECT_EQ(br.best_restart, better);
+  EXPECT_NEAR(br.value, value[better], 1e-6);
+  const policies::LstmStack chosen = warm.slice(better, 1);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_TRUE(torch::equal(br.policy.parameters()[i], chosen.parameters()[i])) << i;
+  }
+}
+
+// best_members ranks a role's population by its expected utility against the other's
+// average: the same order as the utilities computed one member at a time.
+TEST(StlFspProblem, BestMembersAreRankedByUtilityAgainstTheAverage) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  trainers::GradientBrOptions br = one_restart(3);
+  br.hidden = 8;
+  const trainers::GradientBestResponse oracle(br);
+  trainers::StlFspProblem problem(s, oracle, {1, 3, false, br.hidden, torch::kFloat}, "");
+  for (int k = 0; k < 3; ++k) {  // populations of 4: the random policy and three BRs
+    std::vector<double> w(static_cast<size_t>(k) + 1, 1.0 / (k + 1));
+    problem.add_best_responses(w, w, k);
+  }
+  const std::vector<double> opp_avg{0.5, 0.0, 0.25, 0.25};
+  for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
+    const bool ego = role == trainers::Role::kEgo;
+    const auto& pop = problem.population(role);
+    ASSERT_EQ(pop.size(), 4u);
+    std::vector<double> value;
+    for (const auto& member : pop) {
+      const policies::MixturePolicy self{member, {1.0}};
+      const policies::MixturePolicy other = problem.mixture(ego ? trainers::Role::kOpp
+                                                                : trainers::Role::kEgo,
+                                                            opp_avg);
+      const double rho = ego ? trainers::expected_robustness(s, 1, self, other, torch::kFloat)
+                             : trainers::expected_robustness(s, 1, other, self, torch::kFloat);
+      value.push_back(ego ? rho : -rho);
+    }
+    const std::vector<size_t> top = problem.best_members(role, opp_avg, 3);
+    ASSERT_EQ(top.size(), 3u);
+    for (size_t r = 0; r + 1 < top.size(); ++r) {
+      EXPECT_GE(value[top[r]], value[top[r + 1]]) << "rank " << r;
+    }
+    for (size_t i = 0; i < value.size(); ++i) {
+      if (std::find(top.begin(), top.end(), i) == top.end()) {
+        EXPECT_LE(value[i], value[top.back()]) << "member " << i << " left out";
+      }
+    }
+    EXPECT_EQ(problem.best_members(role, opp_avg, 10).size(), 4u);
+  }
 }
 
 // A spec whose robustness is NaN (sqrt of a negative margin) stops training with a

@@ -33,7 +33,9 @@ struct BrRequest {
   Role role = Role::kEgo;
   const policies::MixturePolicy* opponent = nullptr;  // fixed: frozen parameters
   uint64_t seed = 0;
-  std::optional<policies::LstmStack> warm_start;  // previous BR of this role, if any
+  // Policies of this role to start restarts 0, 1, ... from (one each, at most the
+  // trainer's restarts), if any: the previous BR or the best population members.
+  std::optional<policies::LstmStack> warm_start;
   BrProgressCallback progress;
 };
 
@@ -59,7 +61,7 @@ struct GradientBrOptions {
   int epochs = 200;
   double lr = 1e-3;
   int restarts = 4;         // best of N initialisations, chosen on hard robustness
-  bool warm_start = false;  // restart 0 starts from the previous BR of this role
+  bool warm_start = false;  // the first restarts start from BrRequest::warm_start
   // Training semantics; reporting and selection always use hard robustness.
   stl::RobustnessOptions train_semantics{stl::Semantics::kLse, 10.0};
   int64_t opponent_samples = 0;  // 0: every mixture component once (exact expectation)

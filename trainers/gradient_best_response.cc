@@ -40,9 +40,11 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
                             options_.hidden};
   policies::LstmStack trainee = policies::LstmStack::random(restarts, shape, gen, options);
   if (options_.warm_start && req.warm_start) {
+    // Warm policy i seeds restart i; the restarts after them start at random.
     const policies::LstmStack warm = req.warm_start->to(options);
+    STLGAME_CHECK(warm.count() <= restarts, "more warm starts than restarts");
     for (size_t i = 0; i < 4; ++i) {
-      trainee.parameters()[i].narrow(0, 0, 1).copy_(warm.parameters()[i]);
+      trainee.parameters()[i].narrow(0, 0, warm.count()).copy_(warm.parameters()[i]);
     }
   }
   trainee.set_requires_grad(true);

@@ -2,8 +2,10 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <numeric>
 #include <thread>
 
 #include "stlgame/error.h"
@@ -182,8 +184,15 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                     opp_.back(),
                     progress_};
   if (options_.warm_from_best_member) {
-    ego_req.warm_start = ego_[best_member(Role::kEgo, opp_weights)];
-    opp_req.warm_start = opp_[best_member(Role::kOpp, ego_weights)];
+    auto members = [this](Role role, const std::vector<double>& other_weights) {
+      std::vector<policies::LstmStack> chosen;
+      for (const size_t i : best_members(role, other_weights, options_.warm_members)) {
+        chosen.push_back(population(role)[i]);
+      }
+      return policies::LstmStack::concat(chosen);
+    };
+    ego_req.warm_start = members(Role::kEgo, opp_weights);
+    opp_req.warm_start = members(Role::kOpp, ego_weights);
   } else if (iteration == 0) {
     ego_req.warm_start.reset(), opp_req.warm_start.reset();
   }
@@ -202,7 +211,8 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   last_opp_ = std::move(opp_br);
 }
 
-size_t StlFspProblem::best_member(Role role, const std::vector<double>& other_weights) {
+std::vector<size_t> StlFspProblem::best_members(Role role, const std::vector<double>& other_weights,
+                                                size_t count) {
   // Every member of `role` (weight 1) against every component of the other's average.
   const bool ego = role == Role::kEgo;
   const std::vector<double> members(population(role).size(), 1.0);
@@ -217,11 +227,12 @@ size_t StlFspProblem::best_member(Role role, const std::vector<double>& other_we
     const int64_t member = ego ? pairs.ego_rows[p] : pairs.opp_rows[p];
     value[static_cast<size_t>(member)] += (ego ? 1.0 : -1.0) * pairs.weights[p] * rho[p];
   }
-  size_t best = 0;
-  for (size_t i = 1; i < value.size(); ++i) {
-    if (value[i] > value[best]) best = i;
-  }
-  return best;
+  std::vector<size_t> order(value.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(),
+                   [&value](size_t a, size_t b) { return value[a] > value[b]; });
+  order.resize(std::min(count, order.size()));
+  return order;
 }
 
 std::vector<double> StlFspProblem::payoff_matrix() {

@@ -46,9 +46,11 @@ struct StlFspOptions {
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;
   // The warm start offered to the oracle (used when its options ask for one): false, the
-  // role's previous BR; true, the role's population member that does best against the
-  // other's average (a BR seeded there never does worse than the population already does).
+  // role's previous BR; true, the role's population members that do best against the
+  // other's average (a BR seeded there never does worse than the population already does),
+  // the `warm_members` best of them, one restart each.
   bool warm_from_best_member = false;
+  size_t warm_members = 1;
 };
 
 class StlFspProblem final : public FspProblem {
@@ -84,9 +86,11 @@ class StlFspProblem final : public FspProblem {
   // The seed of the policy at `index` of `role`'s population (0 = the initial policy).
   static uint64_t derived_seed(uint64_t seed, size_t index, Role role);
 
-  // The index of `role`'s population member with the highest expected utility for `role`
-  // against the other player's average `other_weights` (ties: the lowest index).
-  size_t best_member(Role role, const std::vector<double>& other_weights);
+  // The indices of `role`'s `count` population members (all, if fewer) with the highest
+  // expected utility for `role` against the other player's average `other_weights`, best
+  // first (ties: the lower index first).
+  std::vector<size_t> best_members(Role role, const std::vector<double>& other_weights,
+                                   size_t count);
 
  private:
   const envs::Scenario& scenario_;
