@@ -443,7 +443,7 @@ void run_exploit(const ExploitArgs& args) {
   trainers::StlFspOptions fsp_options{config.init, args.seed, config.parallel_brs, config.hidden,
                                       br.dtype};
   fsp_options.warm_from_best_member = args.from_population;
-  fsp_options.warm_members = static_cast<size_t>(std::max(seeded, 1));
+  fsp_options.warm_members = static_cast<size_t>(args.population_members);
   trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
   problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
   Progress progress(1, "exploit");
@@ -461,6 +461,9 @@ void run_exploit(const ExploitArgs& args) {
   j["restarts"] = args.restarts;  // from scratch
   j["from_population"] = args.from_population;
   j["population_members"] = seeded;
+  // Which restart each BR kept: below population_members a seeded one, else from scratch.
+  j["best_restart_ego"] = problem.last_best_response(Role::kEgo).best_restart;
+  j["best_restart_opp"] = problem.last_best_response(Role::kOpp).best_restart;
   j["epochs"] = br.epochs;
   j["seed"] = args.seed;
   j["logged_exploitability"] =

@@ -117,6 +117,7 @@ PY
 import json, sys
 j = json.load(open(sys.argv[1]))
 assert j["population_members"] == 3 and j["restarts"] == 1, j
+assert all(0 <= j[f"best_restart_{r}"] < 4 for r in ("ego", "opp")), j
 assert j["gain_ego"] >= -1e-5 and j["gain_opp"] >= -1e-5, j
 print(f"ok: exploit --population-members 3 gains {j['gain_ego']:.4f}, {j['gain_opp']:.4f} >= 0")
 PY
