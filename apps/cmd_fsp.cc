@@ -491,8 +491,9 @@ void register_exploit_command(CLI::App& app) {
   cmd->add_option("--epochs", args->epochs, "BR epochs")->capture_default_str();
   cmd->add_option("--seed", args->seed, "seed of the fresh BRs")->capture_default_str();
   cmd->add_flag("--from-population", args->from_population,
-                "one more restart per BR, started from the population member that does best "
-                "against the other's average (so no gain is below 0)");
+                "seed more restarts per BR (--population-members, default 1) with the "
+                "population members that do best against the other's average (so no gain is "
+                "below 0)");
   cmd->add_option("--population-members", args->population_members,
                   "with --from-population: that many seeded restarts, from the best members "
                   "down")

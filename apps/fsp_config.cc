@@ -113,8 +113,8 @@ void FspConfig::validate() const {
     throw UserError("--warm-start-from best needs --warm-start");
   }
   if (warm_start_members < 1 || warm_start_members > restarts) {
-    throw UserError("--warm-start-members must be in [1, --restarts] (" +
-                    std::to_string(restarts) + "), got " + std::to_string(warm_start_members));
+    throw UserError("--warm-start-members must be in [1, --restarts] (" + std::to_string(restarts) +
+                    "), got " + std::to_string(warm_start_members));
   }
   if (warm_start_members > 1 && warm_start_from != "best") {
     throw UserError("--warm-start-members " + std::to_string(warm_start_members) +
@@ -169,9 +169,8 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
   // hand-edited config.yaml.
   for (const std::string& key : given) {
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
-    const bool grad_key =
-        key == "lr" || key == "train_semantics" || key == "temperature" || key == "warm_start_from" ||
-                          key == "warm_start_members";
+    const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
+                          key == "warm_start_from" || key == "warm_start_members";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

@@ -660,9 +660,8 @@ TEST(StlFspProblem, BestMembersAreRankedByUtilityAgainstTheAverage) {
     std::vector<double> value;
     for (const auto& member : pop) {
       const policies::MixturePolicy self{member, {1.0}};
-      const policies::MixturePolicy other = problem.mixture(ego ? trainers::Role::kOpp
-                                                                : trainers::Role::kEgo,
-                                                            opp_avg);
+      const policies::MixturePolicy other =
+          problem.mixture(ego ? trainers::Role::kOpp : trainers::Role::kEgo, opp_avg);
       const double rho = ego ? trainers::expected_robustness(s, 1, self, other, torch::kFloat)
                              : trainers::expected_robustness(s, 1, other, self, torch::kFloat);
       value.push_back(ego ? rho : -rho);
