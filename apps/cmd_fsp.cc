@@ -529,7 +529,8 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--restarts", c.restarts, "BR initialisations, best on hard robustness kept")
       ->capture_default_str();
   cmd->add_flag("--warm-start", c.warm_start,
-                "start restart 0 from a policy of the role's population");
+                "start restart 0 (or the first --warm-start-members) from policies of the "
+                "role's population");
   cmd->add_option("--warm-start-members", c.warm_start_members,
                   "with --warm-start-from best: restarts 0..N-1 start from the N members that "
                   "do best against the other's average")
