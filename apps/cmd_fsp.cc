@@ -2,7 +2,8 @@
 //
 //   RUN/config.yaml        the resolved options (every setting, including defaults)
 //   RUN/scenario.yaml      the scenario as read
-//   RUN/policies/*.pt      every policy: ego_000 / opp_000 initial, then one BR per iteration
+//   RUN/policies/*.pt      every policy: ego_000 / opp_000 initial, then per iteration the BR
+//                          (and with --keep-restarts N its N-1 runners-up, the slots after it)
 //   RUN/state.json         mixture weights and the per-iteration log (what --resume reads)
 //   RUN/exploitability.csv one row per iteration
 //   RUN/summary.json       final numbers
@@ -325,7 +326,8 @@ void run_fsp(FspArgs args) {
   make_dir(dir + "/training");
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
-  if (resuming && path_exists(dir + "/state.json")) state = read_state(dir);
+  if (resuming && path_exists(dir + "/state.json"))
+    state = read_state(dir, static_cast<size_t>(config.keep_restarts));
 
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);
@@ -342,6 +344,7 @@ void run_fsp(FspArgs args) {
                                       dtype};
   fsp_options.warm_from_best_member = config.warm_start && config.warm_start_from == "best";
   fsp_options.warm_members = static_cast<size_t>(config.warm_start_members);
+  fsp_options.keep_restarts = static_cast<size_t>(config.keep_restarts);
   trainers::StlFspProblem problem(
       scenario, *oracle, fsp_options, dir + "/policies",
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
@@ -365,8 +368,9 @@ void run_fsp(FspArgs args) {
       problem, options, state,
       [&](const trainers::IterationSummary& s, const trainers::FspState& st) {
         for (Role role : {Role::kEgo, Role::kOpp}) {
+          // Named after the BR's population slot, like its checkpoint.
           write_training_log(dir, problem.last_best_response(role), role,
-                             static_cast<size_t>(s.iteration) + 1);
+                             trainers::population_size(s.iteration, fsp_options.keep_restarts));
         }
         write_state(dir, st);
         write_exploitability_csv(dir, st);
@@ -445,7 +449,7 @@ void run_exploit(const ExploitArgs& args) {
   fsp_options.warm_from_best_member = args.from_population;
   fsp_options.warm_members = static_cast<size_t>(args.population_members);
   trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
-  problem.load_populations_from(dir + "/policies", static_cast<size_t>(k) + 1);
+  problem.load_populations_from(dir + "/policies", run.population_size(k));
   Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
@@ -534,6 +538,11 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--warm-start-members", c.warm_start_members,
                   "with --warm-start-from best: restarts 0..N-1 start from the N members that "
                   "do best against the other's average")
+      ->capture_default_str();
+  cmd->add_option("--keep-restarts", c.keep_restarts,
+                  "with --averaging nash: each BR adds its N best restarts to the population "
+                  "(the BR and N-1 runners-up), more strategies for the restricted game at no "
+                  "extra training")
       ->capture_default_str();
   cmd->add_option("--warm-start-from", c.warm_start_from,
                   "with --warm-start: previous (the previous BR) | best (the member that does "

@@ -42,6 +42,7 @@ void visit(Self& c, Visitor&& v) {
   v("warm_start", c.warm_start);
   v("warm_start_from", c.warm_start_from);
   v("warm_start_members", c.warm_start_members);
+  v("keep_restarts", c.keep_restarts);
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
@@ -120,6 +121,18 @@ void FspConfig::validate() const {
     throw UserError("--warm-start-members " + std::to_string(warm_start_members) +
                     " needs --warm-start --warm-start-from best: there is one previous BR");
   }
+  if (keep_restarts < 1 || keep_restarts > restarts) {
+    throw UserError("--keep-restarts must be in [1, --restarts] (" + std::to_string(restarts) +
+                    "), got " + std::to_string(keep_restarts));
+  }
+  if (keep_restarts > 1 && averaging != "nash") {
+    throw UserError("--keep-restarts " + std::to_string(keep_restarts) +
+                    " needs --averaging nash: the '" + averaging +
+                    "' rule weights one BR per iteration");
+  }
+  if (keep_restarts > 1 && br != "grad") {
+    throw UserError("--keep-restarts applies to --br grad only: a PPO BR has one policy");
+  }
   stl::parse_semantics(train_semantics);
   if (!(temperature > 0) || !std::isfinite(temperature)) {
     throw UserError("--temperature must be > 0");
@@ -170,7 +183,8 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
   for (const std::string& key : given) {
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
     const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
-                          key == "warm_start_from" || key == "warm_start_members";
+                          key == "warm_start_from" || key == "warm_start_members" ||
+                          key == "keep_restarts";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

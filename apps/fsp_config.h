@@ -28,6 +28,7 @@ struct FspConfig {
   bool warm_start = false;
   std::string warm_start_from = "previous";  // previous | best (the best population member)
   int warm_start_members = 1;  // with best: the restarts started from the best members
+  int keep_restarts = 1;       // population members per BR: the BR and its best runners-up
   std::string train_semantics = "lse";
   double temperature = 10.0;
   int64_t opponent_samples = 0;

@@ -111,7 +111,7 @@ void write_state(const std::string& dir, const trainers::FspState& state) {
   io::write_file_atomic(dir + "/state.json", j.dump(1) + "\n");
 }
 
-trainers::FspState read_state(const std::string& dir) {
+trainers::FspState read_state(const std::string& dir, size_t members_per_iteration) {
   const std::string path = dir + "/state.json";
   trainers::FspState state;
   try {
@@ -132,7 +132,9 @@ trainers::FspState read_state(const std::string& dir) {
       if (h.contains("ego_average")) {
         s.ego_average = h.at("ego_average").get<std::vector<double>>();
         s.opp_average = h.at("opp_average").get<std::vector<double>>();
-        const size_t n = state.history.size() + 1;  // policies 0..k
+        // the populations before iteration k
+        const size_t n = trainers::population_size(static_cast<int>(state.history.size()),
+                                                   members_per_iteration);
         if (s.ego_average.size() != n || s.opp_average.size() != n) {
           throw UserError("'" + path + "' is inconsistent: the averages of iteration " +
                           std::to_string(state.history.size()) + " do not have " +
@@ -144,9 +146,13 @@ trainers::FspState read_state(const std::string& dir) {
   } catch (const nlohmann::json::exception& e) {
     throw UserError("'" + path + "' is not a valid run state: " + e.what());
   }
-  if (state.ego_weights.size() != state.history.size() + 1 ||
-      state.opp_weights.size() != state.history.size() + 1) {
-    throw UserError("'" + path + "' is inconsistent: weights do not match the history");
+  const size_t n =
+      trainers::population_size(static_cast<int>(state.history.size()), members_per_iteration);
+  if (state.ego_weights.size() != n || state.opp_weights.size() != n) {
+    throw UserError("'" + path + "' is inconsistent: weights do not match the history (" +
+                    std::to_string(state.history.size()) + " iterations x " +
+                    std::to_string(members_per_iteration) +
+                    " members per iteration + 1 = " + std::to_string(n) + " weights expected)");
   }
   return state;
 }
@@ -168,8 +174,16 @@ RunFolder RunFolder::open(const std::string& dir) {
   if (!path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");
   }
-  run.state = read_state(dir);
+  run.state = read_state(dir, static_cast<size_t>(run.config.keep_restarts));
   return run;
+}
+
+size_t RunFolder::population_size(int k) const {
+  return trainers::population_size(k, static_cast<size_t>(config.keep_restarts));
+}
+
+int RunFolder::best_response_slot(int k) const {
+  return k == 0 ? 0 : static_cast<int>(population_size(k - 1));
 }
 
 std::vector<double> RunFolder::average_weights(int k, Role role) const {
@@ -184,6 +198,8 @@ std::vector<double> RunFolder::average_weights(int k, Role role) const {
     // The restricted game of iteration k: policies 0..k of each player, solved as the
     // loop solved it (the same rollouts and thread count give the same weights; the
     // restricted games are degenerate, so other round-off may pick another vertex).
+    // Such files predate --keep-restarts: one member per iteration.
+    STLGAME_CHECK(config.keep_restarts == 1, "averages logged since --keep-restarts exists");
     const auto options = at::TensorOptions().dtype(scalar_type(config));
     std::vector<policies::LstmStack> ego, opp;
     for (int i = 0; i <= k; ++i) {
@@ -251,7 +267,8 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
 policies::MixturePolicy select_policy(const RunFolder& run, Role role, const RunSelection& sel,
                                       at::TensorOptions options, const std::string& what) {
   const std::string range = "the run '" + run.dir + "' has " + std::to_string(run.done()) +
-                            " finished iterations, so policies 0.." + std::to_string(run.done());
+                            " finished iterations, so BRs (br=) and averages (avg=) 0.." +
+                            std::to_string(run.done());
   auto check = [&](int k, const char* name) {
     if (k < 0 || k > run.done()) {
       throw UserError(what + ": " + name + " " + std::to_string(k) + " is out of range: " + range);
@@ -264,14 +281,18 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
       const int k = sel.first < 0 ? run.done() : sel.first;
       check(k, "iteration");
       weights = run.average_weights(k, role);
-      for (int i = 0; i <= k; ++i) parts.push_back(run.policy(role, i, options));
+      for (size_t i = 0; i < weights.size(); ++i) {
+        parts.push_back(run.policy(role, static_cast<int>(i), options));
+      }
       break;
     }
     case RunSelection::Kind::kBestResponse:
     case RunSelection::Kind::kBestResponses:
-      check(sel.first, "policy");
-      check(sel.last, "policy");
-      for (int i = sel.first; i <= sel.last; ++i) parts.push_back(run.policy(role, i, options));
+      check(sel.first, "BR");
+      check(sel.last, "BR");
+      for (int i = sel.first; i <= sel.last; ++i) {
+        parts.push_back(run.policy(role, run.best_response_slot(i), options));
+      }
       weights.assign(parts.size(), 1.0 / static_cast<double>(parts.size()));
       break;
   }
@@ -289,7 +310,7 @@ std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {
                           : ", the BR of iteration " + std::to_string(sel.first - 1);
       break;
     case RunSelection::Kind::kBestResponses:
-      s += ", uniform over policies " + std::to_string(sel.first) + ".." + std::to_string(sel.last);
+      s += ", uniform over BRs " + std::to_string(sel.first) + ".." + std::to_string(sel.last);
       break;
   }
   return s + ")";

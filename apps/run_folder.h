@@ -4,9 +4,12 @@
 //
 // A run's policies are named by a selection string:
 //   avg       the final average (weights of the last finished iteration)
-//   avg=k     the averages of iteration k (k FSP updates: components 0..k), k in 0..done
-//   br=k      the single policy policies/ROLE_00k.pt (k >= 1: the BR computed in FSP
-//             iteration k - 1; 0: the initial random policy)
+//   avg=k     the averages of iteration k (k FSP updates: the first 1 + N k population
+//             members, N = keep_restarts, 1 by default), k in 0..done
+//   br=k      the single policy of the BR computed in FSP iteration k - 1 (k >= 1:
+//             policies/ROLE_00s.pt with s = 1 + N (k - 1), s = k when N = 1; 0: the
+//             initial random policy). The runners-up kept by --keep-restarts are the
+//             slots after it; they are components of the averages.
 //   brs=i-j   the uniform mixture of br=i .. br=j
 #pragma once
 
@@ -34,9 +37,10 @@ trainers::PpoOptions ppo_options(const FspConfig& config);
 std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config);
 
 // RUN/state.json: the mixture weights and the per-iteration log. Written atomically;
-// read_state checks that the weights match the history (UserError otherwise).
+// read_state checks that the weights match the history, with `members_per_iteration`
+// population members per iteration (UserError otherwise).
 void write_state(const std::string& dir, const trainers::FspState& state);
-trainers::FspState read_state(const std::string& dir);
+trainers::FspState read_state(const std::string& dir, size_t members_per_iteration);
 // One iteration's log entry as JSON (state.json, summary.json, exploit results).
 nlohmann::json summary_json(const trainers::IterationSummary& s);
 
@@ -50,6 +54,10 @@ struct RunFolder {
   trainers::GradientBrOptions br;  // the gradient-BR settings the run trained with
   trainers::FspState state;        // RUN/state.json: the final averages and the per-iteration log
   int done() const { return state.next_iteration(); }  // finished iterations
+  // Members of each population after k iterations (the averages of iteration k have this
+  // many weights), and the population slot of the BR computed in iteration k - 1 (br=k).
+  size_t population_size(int k) const;
+  int best_response_slot(int k) const;
 
   // UserError if `dir` is not a run folder or its files do not read.
   static RunFolder open(const std::string& dir);

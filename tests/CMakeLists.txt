@@ -32,10 +32,12 @@ add_test(NAME fsp_resume
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
 set_tests_properties(fsp_resume PROPERTIES TIMEOUT 600)
 # The same under the restricted-Nash averaging rule, whose averages of an earlier iteration
-# (exploit --iteration) are read from the log in state.json (RunFolder::average_weights).
+# (exploit --iteration) are read from the log in state.json (RunFolder::average_weights),
+# with two members per BR (--keep-restarts 2): the populations grow by two per iteration and
+# the cached restricted game is rebuilt on resume in the steps it grew by.
 add_test(NAME fsp_resume_nash
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
-                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging nash)
+                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging nash --keep-restarts 2)
 set_tests_properties(fsp_resume_nash PROPERTIES TIMEOUT 600)
 
 # --- Hardening (docs/reliability.md) ------------------------------------------------------

@@ -72,6 +72,9 @@ expect_error fsp_epochs "--epochs must be >= 1" fsp --scenario "$configs/vehicle
 expect_error fsp_warm_from "--warm-start-from must be previous or best, got 'last'" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from last --out "$tmp/run_warm"
 expect_error fsp_warm_from_alone "--warm-start-from best needs --warm-start" fsp --scenario "$configs/vehicles.yaml" --warm-start-from best --out "$tmp/run_warm"
 expect_error fsp_warm_members_prev "--warm-start-members 2 needs --warm-start --warm-start-from best" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-members 2 --out "$tmp/run_warm"
+expect_error fsp_keep_uniform "--keep-restarts 2 needs --averaging nash: the 'uniform' rule weights one BR per iteration" fsp --scenario "$configs/vehicles.yaml" --keep-restarts 2 --out "$tmp/run_keep"
+expect_error fsp_keep_many "--keep-restarts must be in [1, --restarts] (2), got 3" fsp --scenario "$configs/vehicles.yaml" --averaging nash --restarts 2 --keep-restarts 3 --out "$tmp/run_keep"
+expect_error fsp_keep_ppo "--keep-restarts applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --averaging nash --keep-restarts 2 --out "$tmp/run_keep"
 expect_error fsp_warm_members_many "--warm-start-members must be in [1, --restarts] (4), got 5" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from best --warm-start-members 5 --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"
 expect_error fsp_resume "is not a run folder" fsp --resume "$tmp"
@@ -106,7 +109,7 @@ expect_error run_config_names_file "$tmp/badcfg/config.yaml: unknown key 'colour
 cp -r "$tmp/run1" "$tmp/badscn" && echo "colour: blue" >>"$tmp/badscn/scenario.yaml"
 expect_error run_scenario_names_file "$tmp/badscn/scenario.yaml: unknown key 'colour'" export --run "$tmp/badscn" --role ego --out "$tmp/x.pt"
 expect_error export_iteration "--iteration: iteration 5 is out of range" export --run "$tmp/run1" --role ego --iteration 5 --out "$tmp/x.pt"
-expect_error export_br "--br: policy 7 is out of range" export --run "$tmp/run1" --role ego --br 7 --out "$tmp/x.pt"
+expect_error export_br "--br: BR 7 is out of range" export --run "$tmp/run1" --role ego --br 7 --out "$tmp/x.pt"
 expect_error export_role "--role must be ego or opp" export --run "$tmp/run1" --role both --out "$tmp/x.pt"
 expect_error export_out "cannot write into folder" export --run "$tmp/run1" --role ego --out "$tmp/none/x.pt"
 expect_error export_out_dir "is a folder" export --run "$tmp/run1" --role ego --out "$tmp"
@@ -126,7 +129,7 @@ expect_error eval_role "is a policy for the opp, used as the ego" eval --scenari
 expect_error eval_not_torchscript "is not a TorchScript file" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/good.csv" --opp "$tmp/run1:avg"
 expect_error eval_no_file "cannot open policy file" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/none.pt" --opp "$tmp/run1:avg"
 expect_error eval_not_run "is not a run folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/none:avg" --opp "$tmp/run1:avg"
-expect_error eval_range "--ego: policy 9 is out of range" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:br=9" --opp "$tmp/run1:avg"
+expect_error eval_range "--ego: BR 9 is out of range" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:br=9" --opp "$tmp/run1:avg"
 expect_error eval_brs "I must be <= J" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:brs=1-0" --opp "$tmp/run1:avg"
 expect_error eval_episodes "--episodes must be >= 1" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --episodes 0
 expect_error eval_noise "--opp-noise must be >= 0" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --opp-noise -1

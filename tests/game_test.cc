@@ -680,6 +680,75 @@ TEST(StlFspProblem, BestMembersAreRankedByUtilityAgainstTheAverage) {
   }
 }
 
+// The BR ranks every restart by its best hard value, best first, the BR itself leading;
+// each ranked value is that policy's expected robustness, evaluated afresh.
+TEST(GradientBestResponse, RanksEveryRestartBestFirst) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(4);
+  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  trainers::GradientBrOptions options = one_restart(3);
+  options.restarts = 3;
+  const trainers::BestResponse br =
+      trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 2));
+  ASSERT_EQ(br.ranked.size(), 3u);
+  EXPECT_EQ(br.ranked[0].restart, br.best_restart);
+  EXPECT_EQ(br.ranked[0].value, br.value);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_TRUE(torch::equal(br.ranked[0].policy.parameters()[i], br.policy.parameters()[i]));
+  }
+  std::vector<int> restarts;
+  for (size_t r = 0; r < br.ranked.size(); ++r) {
+    const auto& entry = br.ranked[r];
+    restarts.push_back(entry.restart);
+    if (r > 0) {
+      EXPECT_GE(br.ranked[r - 1].value, entry.value) << "rank " << r;
+    }
+    EXPECT_NEAR(trainers::expected_robustness(s, 1, {entry.policy, {1.0}}, opp, torch::kFloat),
+                entry.value, 1e-5)
+        << "rank " << r;
+  }
+  std::sort(restarts.begin(), restarts.end());
+  EXPECT_EQ(restarts, (std::vector<int>{0, 1, 2}));
+  EXPECT_GT(br.ranked[0].value, br.ranked[2].value) << "the test needs distinct restarts";
+}
+
+// With keep_restarts 2 each iteration appends the BR and its best runner-up, and the
+// restricted game, cached and grown one iteration at a time, equals the payoffs of the
+// whole populations evaluated at once.
+TEST(StlFspProblem, KeptRestartsJoinThePopulationAndTheRestrictedGame) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  trainers::GradientBrOptions br = one_restart(2);
+  br.hidden = 8;
+  br.restarts = 3;
+  const trainers::GradientBestResponse oracle(br);
+  trainers::StlFspOptions options{1, 5, false, br.hidden, torch::kFloat};
+  options.keep_restarts = 2;
+  trainers::StlFspProblem problem(s, oracle, options, "");
+  EXPECT_EQ(problem.members_per_iteration(), 2u);
+  for (int k = 0; k < 3; ++k) {
+    const size_t n = trainers::population_size(k, 2);
+    problem.add_best_responses(std::vector<double>(n, 1.0 / n), std::vector<double>(n, 1.0 / n), k);
+    for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
+      const auto& pop = problem.population(role);
+      ASSERT_EQ(pop.size(), n + 2);
+      const trainers::BestResponse& last = problem.last_best_response(role);
+      for (size_t i = 0; i < 4; ++i) {
+        EXPECT_TRUE(torch::equal(pop[n].parameters()[i], last.policy.parameters()[i]));
+        EXPECT_TRUE(
+            torch::equal(pop[n + 1].parameters()[i], last.ranked[1].policy.parameters()[i]));
+      }
+    }
+    const std::vector<double> cached = problem.payoff_matrix();
+    const std::vector<double> whole =
+        trainers::population_payoffs(s, 1, problem.population(trainers::Role::kEgo),
+                                     problem.population(trainers::Role::kOpp), torch::kFloat);
+    ASSERT_EQ(cached.size(), (n + 2) * (n + 2));
+    for (size_t e = 0; e < whole.size(); ++e) EXPECT_NEAR(cached[e], whole[e], 1e-5) << e;
+  }
+}
+
 // A spec whose robustness is NaN (sqrt of a negative margin) stops training with a
 // UserError naming the epoch, instead of training on garbage.
 TEST(GradientBestResponse, NonFiniteRobustnessStopsTraining) {

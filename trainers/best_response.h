@@ -46,6 +46,14 @@ struct BestResponse {
   int best_restart = 0;
   int64_t simulated_steps = 0;  // joint env steps spent training
   std::vector<double> curve;    // per epoch (or update): best expected hard utility so far
+  // Every restart's best parameters with its value, best first (ranked[0] is `policy`),
+  // for FSP's --keep-restarts; trainers without restarts leave it empty.
+  struct Ranked {
+    policies::LstmStack policy;
+    double value = 0;
+    int restart = 0;
+  };
+  std::vector<Ranked> ranked;
   // Per-epoch or per-update training diagnostics (name -> one value each), for logs.
   std::map<std::string, std::vector<double>> diagnostics;
 };

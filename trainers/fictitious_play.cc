@@ -55,14 +55,14 @@ std::vector<double> updated_weights(const std::vector<double>& weights, int k, A
 }
 
 namespace {
-// The mixture that puts all weight on the last of n entries.
-std::vector<double> pure_last(size_t n) {
+// The mixture of n entries that puts all weight on entry i.
+std::vector<double> pure(size_t i, size_t n) {
   std::vector<double> w(n, 0.0);
-  w.back() = 1.0;
+  w[i] = 1.0;
   return w;
 }
-std::vector<double> padded(std::vector<double> w) {
-  w.push_back(0.0);
+std::vector<double> padded(std::vector<double> w, size_t extra) {
+  w.resize(w.size() + extra, 0.0);
   return w;
 }
 
@@ -76,13 +76,16 @@ IterationSummary play_iteration(FspProblem& problem, const std::vector<double>& 
   const auto start = std::chrono::steady_clock::now();
   const int64_t steps_before = problem.simulated_steps();
   problem.add_best_responses(ego_weights, opp_weights, k);
+  const size_t m = problem.members_per_iteration();
+  const size_t n_ego = ego_weights.size(), n_opp = opp_weights.size();
   IterationSummary s;
   s.iteration = k;
   s.ego_average = ego_weights;
   s.opp_average = opp_weights;
-  s.br_ego_value = problem.utility(pure_last(ego_weights.size() + 1), padded(opp_weights));
-  s.br_opp_value = problem.utility(padded(ego_weights), pure_last(opp_weights.size() + 1));
-  s.average_value = problem.utility(padded(ego_weights), padded(opp_weights));
+  // The BRs are the first new members: entries n_ego and n_opp.
+  s.br_ego_value = problem.utility(pure(n_ego, n_ego + m), padded(opp_weights, m));
+  s.br_opp_value = problem.utility(padded(ego_weights, m), pure(n_opp, n_opp + m));
+  s.average_value = problem.utility(padded(ego_weights, m), padded(opp_weights, m));
   if (!std::isfinite(s.br_ego_value) || !std::isfinite(s.br_opp_value) ||
       !std::isfinite(s.average_value)) {
     throw std::runtime_error("FSP iteration " + std::to_string(k) +
@@ -101,16 +104,19 @@ IterationSummary play_iteration(FspProblem& problem, const std::vector<double>& 
 
 FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, FspState state,
                              const IterationCallback& callback) {
-  STLGAME_CHECK(state.ego_weights.size() == state.history.size() + 1 &&
-                    state.opp_weights.size() == state.history.size() + 1,
+  const size_t m = problem.members_per_iteration();
+  const size_t n = population_size(state.next_iteration(), m);
+  STLGAME_CHECK(state.ego_weights.size() == n && state.opp_weights.size() == n,
                 "population sizes must match the history");
+  STLGAME_CHECK(m == 1 || options.averaging == AveragingRule::kRestrictedNash,
+                "several members per iteration need the nash rule");
   for (int k = state.next_iteration(); k < options.iterations; ++k) {
     const auto start = std::chrono::steady_clock::now();
     const int64_t steps_before = problem.simulated_steps();
     IterationSummary s = play_iteration(problem, state.ego_weights, state.opp_weights, k);
     if (options.averaging == AveragingRule::kRestrictedNash) {
       std::tie(state.ego_weights, state.opp_weights) = restricted_nash_weights(
-          problem.payoff_matrix(), state.ego_weights.size() + 1, state.opp_weights.size() + 1);
+          problem.payoff_matrix(), state.ego_weights.size() + m, state.opp_weights.size() + m);
     } else {
       state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
       state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);

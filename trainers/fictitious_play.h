@@ -9,6 +9,7 @@
 // it is a lower bound on the true exploitability.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -45,7 +46,15 @@ class FspProblem {
   virtual std::vector<double> payoff_matrix();
   // Simulated joint environment steps so far (0 for problems without a simulator).
   virtual int64_t simulated_steps() const { return 0; }
+  // Policies that add_best_responses appends to each population, the BR first (the others:
+  // runners-up of the same training, as more strategies for the restricted game). More than
+  // one only under the kRestrictedNash rule: the FP rules weight one BR per iteration.
+  virtual size_t members_per_iteration() const { return 1; }
 };
+
+// Population size after k iterations with m members per iteration: the initial policy
+// and m per iteration.
+inline size_t population_size(int k, size_t m) { return 1 + m * static_cast<size_t>(k); }
 
 struct IterationSummary {
   int iteration = 0;
@@ -62,7 +71,8 @@ struct IterationSummary {
 };
 
 struct FspState {
-  // Population sizes are the weight vectors' sizes; entry 0 is the initial policy.
+  // Population sizes are the weight vectors' sizes; entry 0 is the initial policy, then
+  // members_per_iteration() entries per iteration, the BR first.
   std::vector<double> ego_weights{1.0};
   std::vector<double> opp_weights{1.0};
   std::vector<IterationSummary> history;
@@ -79,8 +89,8 @@ using IterationCallback = std::function<CallbackResult(const IterationSummary&, 
 
 // Iteration k up to, not including, the averaging update: appends BR_ego against
 // opp_weights and BR_opp against ego_weights (the averages avg_ego_k, avg_opp_k, one entry
-// per population member) and measures E_k, the gains and the three utilities
-// (wall_seconds and simulated_steps: this part's). A non-finite utility is an error.
+// per population member; the BR is the first new member) and measures E_k, the gains and the three
+// utilities (wall_seconds and simulated_steps: this part's). A non-finite utility is an error.
 // `stlgame exploit` calls this alone; run_fictitious_play calls it and then updates.
 IterationSummary play_iteration(FspProblem& problem, const std::vector<double>& ego_weights,
                                 const std::vector<double>& opp_weights, int k);

@@ -1,8 +1,10 @@
 #include <ATen/ATen.h>
 #include <torch/optim/adam.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 #include "stlgame/error.h"
 #include "trainers/best_response.h"
@@ -125,10 +127,12 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     }
     adam.step();
   }
-  int chosen = 0;
-  for (int i = 1; i < restarts; ++i) {
-    if (best[i] > best[chosen]) chosen = i;
-  }
+  // Best first; a stable sort keeps the lowest restart first among equals.
+  std::vector<int> order(static_cast<size_t>(restarts));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&best](int a, int b) { return best[a] > best[b]; });
+  for (const int i : order) out.ranked.push_back({best_params[i], best[i], i});
+  const int chosen = order.front();
   out.policy = best_params[chosen];
   out.value = best[chosen];
   out.best_epoch = best_epoch[chosen];

@@ -115,6 +115,11 @@ StlFspProblem::StlFspProblem(const envs::Scenario& scenario, const BestResponseO
 
 void StlFspProblem::load_populations_from(const std::string& dir, size_t count) {
   const auto options = at::TensorOptions().dtype(options_.dtype);
+  payoffs_.clear();
+  payoff_size_ = 0;
+  // Iterations 0..k-1 evaluated the restricted game of these members; before iteration 0
+  // (count 1) nothing was evaluated yet.
+  loaded_size_ = count > 1 ? count : 0;
   for (Role role : {Role::kEgo, Role::kOpp}) {
     auto& pop = role == Role::kEgo ? ego_ : opp_;
     pop.clear();
@@ -166,7 +171,9 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
 
 void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                                        const std::vector<double>& opp_weights, int iteration) {
-  const size_t index = static_cast<size_t>(iteration) + 1;  // population slot of the new BRs
+  (void)iteration;  // the populations' sizes say where the new members go
+  STLGAME_CHECK(ego_.size() == opp_.size(), "populations of one size");
+  const size_t index = ego_.size();  // population slot of the new BRs
   const policies::MixturePolicy ego_avg = mixture(Role::kEgo, ego_weights);
   const policies::MixturePolicy opp_avg = mixture(Role::kOpp, opp_weights);
   BrRequest ego_req{&scenario_,
@@ -200,13 +207,20 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   auto [ego_br, opp_br] =
       train_best_responses(oracle_, ego_req, opp_req, options_.parallel_best_responses);
   for (auto* br : {&ego_br, &opp_br}) simulated_steps_ += br->simulated_steps;
-  if (!policy_dir_.empty()) {
-    ego_br.policy.save(policy_path(policy_dir_, Role::kEgo, index));
-    opp_br.policy.save(policy_path(policy_dir_, Role::kOpp, index));
+  const size_t keep = options_.keep_restarts;
+  for (const Role role : {Role::kEgo, Role::kOpp}) {
+    const BestResponse& br = role == Role::kEgo ? ego_br : opp_br;
+    std::vector<policies::LstmStack> members{br.policy};
+    if (keep > 1) {
+      STLGAME_CHECK(br.ranked.size() >= keep, "the oracle ranks fewer restarts than it keeps");
+      for (size_t j = 1; j < keep; ++j) members.push_back(br.ranked[j].policy);
+    }
+    auto& pop = role == Role::kEgo ? ego_ : opp_;
+    for (size_t j = 0; j < members.size(); ++j) {
+      if (!policy_dir_.empty()) members[j].save(policy_path(policy_dir_, role, index + j));
+      pop.push_back(members[j]);
+    }
   }
-  STLGAME_CHECK(ego_.size() == index && opp_.size() == index, "one BR per iteration");
-  ego_.push_back(ego_br.policy);
-  opp_.push_back(opp_br.policy);
   last_ego_ = std::move(ego_br);
   last_opp_ = std::move(opp_br);
 }
@@ -235,9 +249,47 @@ std::vector<size_t> StlFspProblem::best_members(Role role, const std::vector<dou
   return order;
 }
 
+void StlFspProblem::extend_payoffs() {
+  STLGAME_CHECK(ego_.size() == opp_.size(), "populations of one size");
+  const size_t m = options_.keep_restarts;
+  STLGAME_CHECK(ego_.size() % m == 1 % m, "populations grown by whole iterations");
+  const policies::LstmStack ego = policies::LstmStack::concat(ego_);
+  const policies::LstmStack opp = policies::LstmStack::concat(opp_);
+  while (payoff_size_ < ego_.size()) {
+    // From n to n + step members: the new rows against every column, then the old rows
+    // against the new columns.
+    const size_t n = payoff_size_, step = n == 0 ? 1 : m, size = n + step;
+    PairBatch block;
+    for (size_t i = 0; i < size; ++i) {
+      for (size_t j = i < n ? n : 0; j < size; ++j) {
+        block.ego_rows.push_back(static_cast<int64_t>(i));
+        block.opp_rows.push_back(static_cast<int64_t>(j));
+      }
+    }
+    // Rebuilding what a stopped run had already evaluated (after load_populations) is
+    // not counted again, so a resumed run logs the steps of one never stopped.
+    int64_t steps = 0;
+    const std::vector<double> rho =
+        pair_robustness(scenario_, options_.init, ego, opp, block,
+                        at::TensorOptions().dtype(options_.dtype), &steps);
+    if (size > loaded_size_) simulated_steps_ += steps;
+    std::vector<double> grown(size * size, 0.0);
+    for (size_t i = 0; i < n; ++i) {
+      std::copy_n(payoffs_.begin() + static_cast<ptrdiff_t>(i * n), n,
+                  grown.begin() + static_cast<ptrdiff_t>(i * size));
+    }
+    for (size_t p = 0; p < rho.size(); ++p) {
+      grown[static_cast<size_t>(block.ego_rows[p]) * size +
+            static_cast<size_t>(block.opp_rows[p])] = rho[p];
+    }
+    payoffs_ = std::move(grown);
+    payoff_size_ = size;
+  }
+}
+
 std::vector<double> StlFspProblem::payoff_matrix() {
-  return population_payoffs(scenario_, options_.init, ego_, opp_,
-                            at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
+  extend_payoffs();
+  return payoffs_;
 }
 
 double StlFspProblem::utility(const std::vector<double>& ego_weights,

@@ -1,6 +1,7 @@
 // The STL game as a fictitious-play problem: two populations of LSTM policies (entry 0 a
-// random initial policy, then one BR per iteration), best responses from any
-// BestResponseOracle, and exact expected hard robustness over both mixtures.
+// random initial policy, then per iteration the BR, and with keep_restarts > 1 the BR's
+// best runner-up restarts), best responses from any BestResponseOracle, and exact
+// expected hard robustness over both mixtures.
 //
 // Every policy is a checkpoint file in `policy_dir` (ego_003.pt, opp_003.pt, ...), written
 // atomically as soon as it is trained. All randomness is derived from (seed, iteration,
@@ -51,6 +52,10 @@ struct StlFspOptions {
   // the `warm_members` best of them, one restart each.
   bool warm_from_best_member = false;
   size_t warm_members = 1;
+  // Members each BR adds to its population: the BR and its keep_restarts - 1 best
+  // runner-up restarts (BestResponse::ranked), more strategies for the restricted game at
+  // no extra training. The oracle must rank at least this many.
+  size_t keep_restarts = 1;
 };
 
 class StlFspProblem final : public FspProblem {
@@ -64,6 +69,7 @@ class StlFspProblem final : public FspProblem {
                  const std::vector<double>& opp_weights) override;
   std::vector<double> payoff_matrix() override;
   int64_t simulated_steps() const override { return simulated_steps_; }
+  size_t members_per_iteration() const override { return options_.keep_restarts; }
 
   // Reloads the first `count` policies of each population from policy_dir (resume).
   void load_populations(size_t count) { load_populations_from(policy_dir_, count); }
@@ -98,8 +104,17 @@ class StlFspProblem final : public FspProblem {
   StlFspOptions options_;
   std::string policy_dir_;
   BrProgressCallback progress_;
+  // Grows the cached restricted game to the current populations, in the steps the
+  // populations grew by (the initial policies, then members_per_iteration() at a time), so
+  // a resumed run evaluates the same batches as one that was never stopped.
+  void extend_payoffs();
+
   std::vector<policies::LstmStack> ego_, opp_;
   BestResponse last_ego_, last_opp_;
+  // payoff_matrix() of the first payoff_size_ members of each population, row-major.
+  std::vector<double> payoffs_;
+  size_t payoff_size_ = 0;
+  size_t loaded_size_ = 0;  // the populations load_populations restored (their games were paid)
   int64_t simulated_steps_ = 0;
 };
 
