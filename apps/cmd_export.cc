@@ -114,13 +114,12 @@ void register_export_command(CLI::App& app) {
       "export", "write a run's average policy (or one BR) as a self-contained TorchScript file");
   cmd->add_option("--run", args->run, "run folder")->required();
   cmd->add_option("--role", args->role, "ego | opp")->required();
-  CLI::Option* it =
-      cmd->add_option("--iteration", args->iteration,
-                      "the averages of iteration k, components 0..k (default: the final averages)")
-          ->check(CLI::NonNegativeNumber);
+  CLI::Option* it = cmd->add_option("--iteration", args->iteration,
+                                    "the averages of iteration k (default: the final averages)")
+                        ->check(CLI::NonNegativeNumber);
   CLI::Option* br =
       cmd->add_option("--br", args->br,
-                      "the single policy k instead (policies/ROLE_00k.pt; 0 = initial)")
+                      "the single BR of iteration k - 1 instead (0 = the initial policy)")
           ->check(CLI::NonNegativeNumber);
   it->excludes(br);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
