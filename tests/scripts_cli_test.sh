@@ -47,7 +47,8 @@ expect_help br_defaults_study "Usage: benchmarks/br_defaults_study.sh" \
 
 # Python scripts: argparse help, and input checked before anything is written.
 for s in benchmarks/plot_exploitability.py benchmarks/exploitability_table.py \
-         benchmarks/table1.py scripts/plot_run.py scripts/plot_eval.py scripts/make_pursuer.py; do
+         benchmarks/compare_at_steps.py benchmarks/table1.py scripts/plot_run.py \
+         scripts/plot_eval.py scripts/make_pursuer.py; do
   expect_help "$s" "usage: $(basename "$s")" "$py" "$src/$s" --help
 done
 expect_error plot_exploitability_no_method "required: --method" \
@@ -76,9 +77,18 @@ expect_error exploitability_table_stale_check "checked iteration 1, but the run 
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale"
 echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.5, "gain_opp": 0.4}' \
   > "$tmp/stale/exploit_final.json"
+mkdir -p "$tmp/big"
+printf '%s\n' "iteration,exploitability,cumulative_simulated_steps" "0,2.0,500" > "$tmp/big/exploitability.csv"
 if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" > "$tmp/out" 2>&1 ||
    ! grep -qF "| 0.900 (0.500, 0.400) |" "$tmp/out"; then
   echo "FAIL exploitability_table_current_check:"; cat "$tmp/out"; fail=1
+fi
+# compare_at_steps.py: a run that never reaches the other's budget is named.
+expect_error compare_at_steps_short "never reaches" \
+  "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale" "$tmp/big"
+if ! "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/big" "$tmp/stale" > "$tmp/out" 2>&1 ||
+   ! grep -qF "reaches it at iteration 0; mean E over iterations 0..0: 2.000" "$tmp/out"; then
+  echo "FAIL compare_at_steps:"; cat "$tmp/out"; fail=1
 fi
 expect_error table1_game "invalid choice: 'chess'" \
   "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
