@@ -1,6 +1,7 @@
 // Entry point of the `stlgame` executable: global flags, subcommand dispatch, and the one
-// place where user errors become exit code 2.
+// place where user errors become exit code 2 (and any other exception exit code 1).
 #include <CLI/CLI.hpp>
+#include <exception>
 #include <iostream>
 
 #include "apps/commands.h"
@@ -45,6 +46,13 @@ int main(int argc, char** argv) {
   } catch (const stlgame::UserError& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 2;
+  } catch (const std::exception& e) {
+    // Not the input's fault: an internal error (a bug: STLGAME_CHECK names file and line)
+    // or the machine's (out of memory). Exit 1 with the message instead of an abort; every
+    // file a run wrote is complete (atomic writes), and `fsp --resume` continues a run
+    // from its last finished iteration.
+    std::cerr << "error: " << e.what() << "\n";
+    return 1;
   }
   return 0;
 }
