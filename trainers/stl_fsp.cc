@@ -253,6 +253,7 @@ void StlFspProblem::extend_payoffs() {
   STLGAME_CHECK(ego_.size() == opp_.size(), "populations of one size");
   const size_t m = options_.keep_restarts;
   STLGAME_CHECK(ego_.size() % m == 1 % m, "populations grown by whole iterations");
+  if (payoff_size_ == ego_.size()) return;  // up to date: nothing to stack or roll out
   const policies::LstmStack ego = policies::LstmStack::concat(ego_);
   const policies::LstmStack opp = policies::LstmStack::concat(opp_);
   while (payoff_size_ < ego_.size()) {
