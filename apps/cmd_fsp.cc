@@ -11,6 +11,7 @@
 //                          components are population indices: policies/ROLE_NNN.pt)
 //   RUN/training/ROLE_NNN.csv  the training log of each BR (per epoch, or per PPO update)
 //   RUN/exploit_K.json     `stlgame exploit` results (its default --out)
+//   RUN/meta_game_K.csv    `stlgame meta-game`: the restricted game of iteration K
 //   RUN/sessions.csv       per session that ran iterations: its first iteration, git
 //                          describe of the binary, libtorch, thread count
 //   RUN/exploitability.png, RUN/trajectories.png
@@ -40,6 +41,7 @@
 #include "stlgame/io/files.h"
 #include "stlgame/threads.h"
 #include "trainers/best_response.h"
+#include "trainers/matrix_game.h"
 #include "trainers/ppo.h"
 #include "trainers/rollout.h"
 #include "trainers/stl_fsp.h"
@@ -417,12 +419,7 @@ void run_exploit(const ExploitArgs& args) {
   const envs::Scenario& scenario = run.scenario;
   const trainers::FspState& state = run.state;
   const int done = run.done();
-  const int k = args.iteration < 0 ? done : args.iteration;
-  if (k < 0 || k > done) {
-    throw UserError("--iteration " + std::to_string(args.iteration) +
-                    " is out of range: the run has " + std::to_string(done) +
-                    " finished iterations (0.." + std::to_string(done) + ")");
-  }
+  const int k = run.iteration(args.iteration);
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
   if (args.population_members < 1) throw UserError("--population-members must be >= 1");
   if (args.population_members > 1 && !args.from_population) {
@@ -481,6 +478,65 @@ void run_exploit(const ExploitArgs& args) {
   std::printf("\nwritten: %s\n", out.c_str());
 }
 
+// ---------------------------------------------------------------------------------
+// `stlgame meta-game`: the restricted game of a run's populations, as a payoff matrix.
+
+struct MetaGameArgs {
+  std::string run;
+  int iteration = -1;  // -1: the final populations
+  std::string out;
+};
+
+void run_meta_game(const MetaGameArgs& args) {
+  const std::string& dir = args.run;
+  const RunFolder run = RunFolder::open(dir);
+  const FspConfig& config = run.config;
+  const int k = run.iteration(args.iteration);
+  const std::string out =
+      args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
+  check_writable(out, "--out");
+  const size_t n = run.population_size(k);
+  // The run's own problem, so the matrix is evaluated in the batches the loop evaluated it
+  // in (StlFspProblem::extend_payoffs grows it by iterations): with the run's thread count
+  // these are the exact payoffs whose Nash gave the averages of iteration k.
+  const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
+  trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
+                                      scalar_type(config)};
+  fsp_options.keep_restarts = static_cast<size_t>(config.keep_restarts);
+  trainers::StlFspProblem problem(run.scenario, *oracle, fsp_options, "");
+  problem.load_populations_from(dir + "/policies", n);
+  std::fprintf(stderr, "[meta-game] %zu x %zu rollouts of %s, iteration %d\n", n, n, dir.c_str(),
+               k);
+  const std::vector<double> a = problem.payoff_matrix();
+  std::string csv = "ego_slot";
+  for (size_t j = 0; j < n; ++j) csv += "," + std::to_string(j);
+  csv += "\n";
+  // The shortest form that round-trips the run's dtype: the payoffs of a float32 run are
+  // floats, and read back as floats they are its exact payoffs.
+  const int digits = scalar_type(config) == at::kFloat ? 9 : 17;
+  char value[32];
+  for (size_t i = 0; i < n; ++i) {
+    csv += std::to_string(i);
+    for (size_t j = 0; j < n; ++j) {
+      std::snprintf(value, sizeof value, ",%.*g", digits, a[i * n + j]);
+      csv += value;
+    }
+    csv += "\n";
+  }
+  io::write_file_atomic(out, csv);
+  std::printf(
+      "written: %s (%zu x %zu: the ego's hard robustness, ego slot i against opp slot "
+      "j)\n",
+      out.c_str(), n, n);
+  // Its Nash equilibrium: under --averaging nash, the averages of iteration k.
+  const trainers::ZeroSumSolution s = trainers::solve_zero_sum(a, n, n);
+  const auto support = [](const std::vector<double>& w) {
+    return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
+  };
+  std::printf("restricted Nash: value %.6f, support ego %td, opp %td\n", s.value, support(s.row),
+              support(s.col));
+}
+
 }  // namespace
 
 void register_exploit_command(CLI::App& app) {
@@ -504,6 +560,20 @@ void register_exploit_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
   cmd->callback([args]() { run_exploit(*args); });
+}
+
+void register_meta_game_command(CLI::App& app) {
+  auto args = std::make_shared<MetaGameArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "meta-game",
+      "the restricted game of a run: every ego population member against every opp member, "
+      "as CSV, and its Nash equilibrium");
+  cmd->add_option("--run", args->run, "run folder")->required();
+  cmd->add_option("--iteration", args->iteration,
+                  "the populations of iteration k (default: the final ones)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--out", args->out, "CSV file (default RUN/meta_game_K.csv)");
+  cmd->callback([args]() { run_meta_game(*args); });
 }
 
 void register_fsp_command(CLI::App& app) {

@@ -178,6 +178,16 @@ RunFolder RunFolder::open(const std::string& dir) {
   return run;
 }
 
+int RunFolder::iteration(int requested) const {
+  const int k = requested < 0 ? done() : requested;
+  if (k > done()) {
+    throw UserError("--iteration " + std::to_string(requested) + " is out of range: the run has " +
+                    std::to_string(done()) + " finished iterations (0.." + std::to_string(done()) +
+                    ")");
+  }
+  return k;
+}
+
 size_t RunFolder::population_size(int k) const {
   return trainers::population_size(k, static_cast<size_t>(config.keep_restarts));
 }

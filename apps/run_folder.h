@@ -62,6 +62,10 @@ struct RunFolder {
   // UserError if `dir` is not a run folder or its files do not read.
   static RunFolder open(const std::string& dir);
 
+  // The iteration a command's --iteration names: `requested` (-1: the final averages,
+  // done()); UserError if it is past the finished iterations.
+  int iteration(int requested) const;
+
   // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k
   // answered, as logged in state.json (k = done: the final averages). State files from
   // before that log rebuild them; under the 'nash' rule by solving the restricted game.

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   stlgame::apps::register_stl_command(app);
   stlgame::apps::register_fsp_command(app);
   stlgame::apps::register_exploit_command(app);
+  stlgame::apps::register_meta_game_command(app);
   stlgame::apps::register_export_command(app);
   stlgame::apps::register_br_command(app);
   stlgame::apps::register_eval_command(app);

@@ -26,6 +26,12 @@ add_test(NAME cli_errors
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors_test.sh $<TARGET_FILE:stlgame>
                  ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
+# `stlgame meta-game` writes the restricted game the run solved (its Nash value is the
+# logged U(avg, avg)).
+add_test(NAME meta_game
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/meta_game_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
+
 # A killed FSP run, resumed, reaches the same exploitability curve as an uninterrupted one.
 add_test(NAME fsp_resume
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>

@@ -140,7 +140,11 @@ expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario
 expect_error eval_plot_folder "--plot '$tmp/none/p.png': cannot write into folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --out "$tmp/eval.json" --plot "$tmp/none/p.png"
 [ -e "$tmp/eval.json" ] && { echo "FAIL eval_plot_folder: wrote eval.json"; fail=1; }
 expect_error br_against "expected avg, avg=K, br=K or brs=I-J" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
-for c in export eval br; do
+expect_error meta_game_run "is not a run folder" meta-game --run "$tmp"
+expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 finished iterations" meta-game --run "$tmp/run1" --iteration 3
+expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
+[ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
+for c in export eval br meta-game; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
 done
 exit $fail

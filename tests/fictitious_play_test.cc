@@ -7,8 +7,10 @@
 #include <Eigen/Dense>
 #include <cstdlib>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "tests/test_config.h"
 #include "trainers/matrix_game.h"
@@ -174,16 +176,45 @@ TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
 
 // Restricted games of vehicles runs under --averaging nash (hard robustness from float32
 // rollouts; near-duplicate policies make them degenerate), on which earlier versions of
-// the solver failed their own certificate: 52 x 52 left a gap of 2.3e-9 after 332 pivots,
-// 33 x 33 one of 9e-5 after pivoting on an element near 1e-12.
+// the solver failed: 52 x 52 left a gap of 2.3e-9 after 332 pivots, 33 x 33 one of 9e-5
+// after pivoting on an element near 1e-12, 127 x 127 stalled under Bland's rule, and
+// 393 x 393 (pair 3 of a --keep-restarts 4 run, iteration 98; written by `stlgame
+// --threads 1 meta-game`) pivoted on an element that was round-off in the true tableau,
+// so its basis went singular (reciprocal condition 1e-17) and the optimum NaN. Files:
+// "m n" and the row-major entries (.txt), or a meta-game CSV (.csv, whose float32 values
+// read back exactly as floats).
+std::vector<double> read_game(const std::string& name, size_t& m, size_t& n) {
+  std::ifstream in(std::string(STLGAME_TEST_DATA_DIR) + "/" + name);
+  EXPECT_TRUE(in.good()) << name;
+  std::vector<double> a;
+  if (name.size() < 4 || name.substr(name.size() - 4) != ".csv") {
+    in >> m >> n;
+    a.resize(m * n);
+    for (double& v : a) in >> v;
+    EXPECT_TRUE(in) << name;
+    return a;
+  }
+  std::string line, cell;
+  std::getline(in, line);  // ego_slot,0,1,...
+  m = 0;
+  while (std::getline(in, line)) {
+    std::stringstream row(line);
+    std::getline(row, cell, ',');  // the ego slot
+    EXPECT_EQ(cell, std::to_string(m)) << name;
+    while (std::getline(row, cell, ',')) a.push_back(static_cast<double>(std::stof(cell)));
+    ++m;
+  }
+  n = m == 0 ? 0 : a.size() / m;
+  EXPECT_EQ(a.size(), m * n) << name;
+  return a;
+}
+
 class RestrictedGameFromARun : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RestrictedGameFromARun, GivesACertifiedEquilibrium) {
-  std::ifstream in(std::string(STLGAME_TEST_DATA_DIR) + "/" + GetParam());
   size_t m = 0, n = 0;
-  ASSERT_TRUE(in >> m >> n);
-  std::vector<double> a(m * n);
-  for (double& v : a) ASSERT_TRUE(in >> v);
+  const std::vector<double> a = read_game(GetParam(), m, n);
+  ASSERT_GT(m * n, 0u);
   const ZeroSumSolution s = solve_zero_sum(a, m, n);
   const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>
       payoff(a.data(), static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(n));
@@ -198,7 +229,8 @@ TEST_P(RestrictedGameFromARun, GivesACertifiedEquilibrium) {
 INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
                          ::testing::Values("restricted_game_vehicles_52.txt",
                                            "restricted_game_vehicles_33.txt",
-                                           "restricted_game_vehicles_127.txt"));
+                                           "restricted_game_vehicles_127.txt",
+                                           "restricted_game_vehicles_393.csv"));
 
 TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
   // Entries from a handful of values, rows and columns duplicated: every kind of tie.

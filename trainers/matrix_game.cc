@@ -16,6 +16,11 @@ constexpr double kPivotTol = 1e-9;
 constexpr double kCostTol = 1e-11;  // reduced costs above -kCostTol count as optimal
 constexpr double kTieTol = 1e-12;   // ratio-test entries this close (relative) are tied
 constexpr int kRefreshEvery = 32;   // pivots between reinversions
+// A basis whose reciprocal condition number (LU estimate) is below this is near-singular.
+// The bases of restricted FSP games have condition numbers of 1e4-1e6; a pivot whose
+// element was above kPivotTol in the running tableau but is round-off in the true one
+// makes one of 1e17 (a 393 x 393 vehicles game, tests/data/restricted_game_vehicles_393.csv).
+constexpr double kMinRcond = 1e-11;
 
 // The simplex tableau of  max 1^T v  s.t.  B v + s = 1,  v, s >= 0,  with the basis kept
 // beside it so the tableau can be recomputed from the original data (reinversion).
@@ -30,7 +35,8 @@ class Tableau {
 
   // Recomputes every entry from the basis: T = B_basis^-1 [B | I | 1] and the objective
   // row c_B^T T - c, c = [1 (n), 0 (m)], so round-off from earlier pivots does not build up.
-  void refresh() {
+  // False (the tableau is then garbage) if the basis matrix is near-singular.
+  bool refresh() {
     Eigen::MatrixXd basic(m_, m_);
     Eigen::VectorXd cost_basic(m_);
     for (Eigen::Index i = 0; i < m_; ++i) {
@@ -40,19 +46,26 @@ class Tableau {
     }
     Eigen::MatrixXd rhs(m_, n_ + m_ + 1);
     rhs << full_, Eigen::VectorXd::Ones(m_);
+    const Eigen::PartialPivLU<Eigen::MatrixXd> lu(basic);
     t_.resize(m_ + 1, n_ + m_ + 1);
-    t_.topRows(m_) = basic.partialPivLu().solve(rhs);
+    t_.topRows(m_) = lu.solve(rhs);
     t_.row(m_) = cost_basic.transpose() * t_.topRows(m_);
     t_.row(m_).head(n_).array() -= 1.0;
+    return lu.rcond() >= kMinRcond && t_.allFinite();
   }
 
-  // Dantzig's rule: the column with the most negative reduced cost; -1 when optimal.
+  const std::vector<Eigen::Index>& basis() const { return basis_; }
+  void set_basis(std::vector<Eigen::Index> basis) { basis_ = std::move(basis); }
+
+  // Dantzig's rule: the column with the most negative reduced cost, among those not
+  // `banned` (empty: none is); -1 when there is none.
   // (Bland's lowest-index rule also never cycles, but on the restricted games of FSP runs,
   // with many tied payoffs, it stalled at one degenerate vertex until the pivot limit.)
-  Eigen::Index entering() const {
+  Eigen::Index entering(const std::vector<bool>& banned = {}) const {
     Eigen::Index enter = -1;
     double most = -kCostTol;
     for (Eigen::Index j = 0; j < n_ + m_; ++j) {
+      if (!banned.empty() && banned[static_cast<size_t>(j)]) continue;
       if (t_(m_, j) < most) {
         most = t_(m_, j);
         enter = j;
@@ -135,19 +148,52 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   const Eigen::MatrixXd b = ((payoff.array() - lo) / range + 1.0).matrix();
   const Eigen::Index m = b.rows(), n = b.cols();
   Tableau t(b);
+  STLGAME_CHECK(t.refresh(), "the slack basis is the identity");
+  // Recovery from a near-singular basis: back to the last basis that reinverted well, and
+  // for the next kRefreshEvery pivots a reinversion after each, so every pivot element is
+  // the true one, not the running tableau's. A column whose pivot from a fresh tableau
+  // still breaks the basis is banned until a pivot succeeds. Bans only narrow the choice of
+  // the entering column; the lexicographic ratio test still makes every pivot gain, so the
+  // simplex still cannot cycle.
+  std::vector<Eigen::Index> good = t.basis();
+  std::vector<bool> banned(static_cast<size_t>(m + n), false);
+  int careful = 0;  // pivots left that are each followed by a reinversion
+  Eigen::Index last_enter = -1;
+  // Reinverts; false if the basis was near-singular and the last good one was restored.
+  const auto reinvert = [&]() {
+    const bool checking = careful > 0;
+    if (t.refresh()) {
+      good = t.basis();
+      if (checking) {
+        --careful;
+        std::fill(banned.begin(), banned.end(), false);
+      }
+      return true;
+    }
+    if (checking && last_enter >= 0) banned[static_cast<size_t>(last_enter)] = true;
+    t.set_basis(good);
+    STLGAME_CHECK(t.refresh(), "the last well-conditioned basis reinverts");
+    careful = kRefreshEvery;
+    return false;
+  };
   const Eigen::Index max_pivots = 50 * (m + n) + 1000;
   for (Eigen::Index pivots = 0;; ++pivots) {
     STLGAME_CHECK(pivots < max_pivots, "simplex did not terminate");
-    if (pivots % kRefreshEvery == kRefreshEvery - 1) t.refresh();
-    Eigen::Index enter = t.entering();
+    const bool fresh = (careful > 0 || pivots % kRefreshEvery == kRefreshEvery - 1) && reinvert();
+    Eigen::Index enter = t.entering(banned);
+    if (enter < 0 && !fresh) {
+      // optimal on the running tableau: confirm on a recomputed one
+      if (!reinvert()) continue;
+      enter = t.entering(banned);
+    }
     if (enter < 0) {
-      t.refresh();  // optimal on the running tableau: confirm on a recomputed one
-      enter = t.entering();
-      if (enter < 0) break;
+      STLGAME_CHECK(t.entering() < 0, "an improving column that keeps the basis regular");
+      break;
     }
     const Eigen::Index leave = t.leaving(enter);
     STLGAME_CHECK(leave >= 0, "the LP is bounded (B > 0), so a pivot row exists");
     t.pivot(leave, enter);
+    last_enter = enter;
   }
   STLGAME_CHECK(t.objective() > 0, "the LP optimum is positive");
   Eigen::VectorXd col = t.primal(), row = t.dual();
