@@ -161,16 +161,15 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   Eigen::Index last_enter = -1;
   // Reinverts; false if the basis was near-singular and the last good one was restored.
   const auto reinvert = [&]() {
-    const bool checking = careful > 0;
     if (t.refresh()) {
-      good = t.basis();
-      if (checking) {
-        --careful;
+      if (t.basis() != good) {  // the pivots since the last good basis kept it regular
+        good = t.basis();
         std::fill(banned.begin(), banned.end(), false);
+        if (careful > 0) --careful;
       }
       return true;
     }
-    if (checking && last_enter >= 0) banned[static_cast<size_t>(last_enter)] = true;
+    if (careful > 0 && last_enter >= 0) banned[static_cast<size_t>(last_enter)] = true;
     t.set_basis(good);
     STLGAME_CHECK(t.refresh(), "the last well-conditioned basis reinverts");
     careful = kRefreshEvery;
