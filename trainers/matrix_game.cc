@@ -3,6 +3,8 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "stlgame/error.h"
 
@@ -16,11 +18,13 @@ constexpr double kPivotTol = 1e-9;
 constexpr double kCostTol = 1e-11;  // reduced costs above -kCostTol count as optimal
 constexpr double kTieTol = 1e-12;   // ratio-test entries this close (relative) are tied
 constexpr int kRefreshEvery = 32;   // pivots between reinversions
-// A basis whose reciprocal condition number (LU estimate) is below this is near-singular.
-// The bases of restricted FSP games have condition numbers of 1e4-1e6; a pivot whose
-// element was above kPivotTol in the running tableau but is round-off in the true one
-// makes one of 1e17 (a 393 x 393 vehicles game, tests/data/restricted_game_vehicles_393.csv).
-constexpr double kMinRcond = 1e-11;
+// A basis whose reciprocal condition number (LU estimate) is below this is numerically
+// singular. The bases of restricted FSP games have condition numbers of 1e4-1e6, and
+// games with strategies 1e-7 apart have optimal bases near 1e10, which are legitimate; a
+// pivot whose element was above kPivotTol in the running tableau but is round-off in the
+// true one made one of 5e17 (a 393 x 393 vehicles game,
+// tests/data/restricted_game_vehicles_393.csv).
+constexpr double kMinRcond = 1e-14;
 
 // The simplex tableau of  max 1^T v  s.t.  B v + s = 1,  v, s >= 0,  with the basis kept
 // beside it so the tableau can be recomputed from the original data (reinversion).
@@ -201,7 +205,11 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   // The certificate: no pure deviation gains more than round-off.
   const double best_row = (payoff * col).maxCoeff();
   const double best_col = (row.transpose() * payoff).minCoeff();
-  STLGAME_CHECK(best_row - best_col <= 1e-9 * range, "the LP solution is an equilibrium");
+  char gap[64];
+  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, payoff range %.3g)", best_row - best_col,
+                range);
+  STLGAME_CHECK(best_row - best_col <= 1e-9 * range,
+                std::string("the LP solution is an equilibrium") + gap);
   ZeroSumSolution s;
   s.row.assign(row.data(), row.data() + m);
   s.col.assign(col.data(), col.data() + n);
