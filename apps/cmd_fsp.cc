@@ -342,13 +342,9 @@ void run_fsp(FspArgs args) {
   const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
 
   Progress progress(config.iterations, "fsp");
-  trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
-                                      dtype};
-  fsp_options.warm_from_best_member = config.warm_start && config.warm_start_from == "best";
-  fsp_options.warm_members = static_cast<size_t>(config.warm_start_members);
-  fsp_options.keep_restarts = static_cast<size_t>(config.keep_restarts);
+  const trainers::StlFspOptions problem_options = fsp_options(config);
   trainers::StlFspProblem problem(
-      scenario, *oracle, fsp_options, dir + "/policies",
+      scenario, *oracle, problem_options, dir + "/policies",
       [&progress](const trainers::BrProgress& p) { progress.on_epoch(p); });
   if (resuming) {
     problem.load_populations(state.ego_weights.size());
@@ -372,7 +368,7 @@ void run_fsp(FspArgs args) {
         for (Role role : {Role::kEgo, Role::kOpp}) {
           // Named after the BR's population slot, like its checkpoint.
           write_training_log(dir, problem.last_best_response(role), role,
-                             trainers::population_size(s.iteration, fsp_options.keep_restarts));
+                             trainers::population_size(s.iteration, problem_options.keep_restarts));
         }
         write_state(dir, st);
         write_exploitability_csv(dir, st);
@@ -441,11 +437,12 @@ void run_exploit(const ExploitArgs& args) {
   br.warm_start = args.from_population;
   br.restarts += seeded;
   const trainers::GradientBestResponse oracle(br);
-  trainers::StlFspOptions fsp_options{config.init, args.seed, config.parallel_brs, config.hidden,
-                                      br.dtype};
-  fsp_options.warm_from_best_member = args.from_population;
-  fsp_options.warm_members = static_cast<size_t>(args.population_members);
-  trainers::StlFspProblem problem(scenario, oracle, fsp_options, "");
+  trainers::StlFspOptions options = fsp_options(config);
+  options.seed = args.seed;
+  options.warm_from_best_member = args.from_population;
+  options.warm_members = static_cast<size_t>(args.population_members);
+  options.keep_restarts = 1;  // the check measures its BRs; it grows no population
+  trainers::StlFspProblem problem(scenario, oracle, options, "");
   problem.load_populations_from(dir + "/policies", run.population_size(k));
   Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
@@ -500,10 +497,7 @@ void run_meta_game(const MetaGameArgs& args) {
   // in (StlFspProblem::extend_payoffs grows it by iterations): with the run's thread count
   // these are the exact payoffs whose Nash gave the averages of iteration k.
   const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
-  trainers::StlFspOptions fsp_options{config.init, config.seed, config.parallel_brs, config.hidden,
-                                      scalar_type(config)};
-  fsp_options.keep_restarts = static_cast<size_t>(config.keep_restarts);
-  trainers::StlFspProblem problem(run.scenario, *oracle, fsp_options, "");
+  trainers::StlFspProblem problem(run.scenario, *oracle, fsp_options(config), "");
   problem.load_populations_from(dir + "/policies", n);
   std::fprintf(stderr, "[meta-game] %zu x %zu rollouts of %s, iteration %d\n", n, n, dir.c_str(),
                k);

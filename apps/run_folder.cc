@@ -57,6 +57,19 @@ trainers::PpoOptions ppo_options(const FspConfig& c) {
   return p;
 }
 
+trainers::StlFspOptions fsp_options(const FspConfig& c) {
+  trainers::StlFspOptions o;
+  o.init = c.init;
+  o.seed = c.seed;
+  o.parallel_best_responses = c.parallel_brs;
+  o.hidden = c.hidden;
+  o.dtype = scalar_type(c);
+  o.warm_from_best_member = c.warm_start && c.warm_start_from == "best";
+  o.warm_members = static_cast<size_t>(c.warm_start_members);
+  o.keep_restarts = static_cast<size_t>(c.keep_restarts);
+  return o;
+}
+
 std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& c) {
   if (c.br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options(c));
   return std::make_unique<trainers::GradientBestResponse>(gradient_options(c));

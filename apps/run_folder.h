@@ -26,6 +26,7 @@
 #include "trainers/best_response.h"
 #include "trainers/fictitious_play.h"
 #include "trainers/ppo.h"
+#include "trainers/stl_fsp.h"
 
 namespace stlgame::apps {
 
@@ -35,6 +36,8 @@ at::ScalarType scalar_type(const FspConfig& config);
 trainers::GradientBrOptions gradient_options(const FspConfig& config);
 trainers::PpoOptions ppo_options(const FspConfig& config);
 std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config);
+// The FSP problem's options a run's settings imply (trainers::StlFspProblem).
+trainers::StlFspOptions fsp_options(const FspConfig& config);
 
 // RUN/state.json: the mixture weights and the per-iteration log. Written atomically;
 // read_state checks that the weights match the history, with `members_per_iteration`
