@@ -19,10 +19,9 @@ constexpr double kCostTol = 1e-11;  // reduced costs above -kCostTol count as op
 constexpr double kTieTol = 1e-12;   // ratio-test entries this close (relative) are tied
 constexpr int kRefreshEvery = 32;   // pivots between reinversions
 // A basis whose reciprocal condition number (LU estimate) is below this is numerically
-// singular. The bases of restricted FSP games have condition numbers of 1e4-1e6, and
-// games with strategies 1e-7 apart have optimal bases near 1e10, which are legitimate; a
-// pivot whose element was above kPivotTol in the running tableau but is round-off in the
-// true one made one of 5e17 (a 393 x 393 vehicles game,
+// singular. Games with strategies 1e-7 apart have legitimately ill-conditioned optimal
+// bases, far above it; a pivot whose element was above kPivotTol in the running tableau
+// but is round-off in the true one made a singular one (a 393 x 393 vehicles game,
 // tests/data/restricted_game_vehicles_393.csv).
 constexpr double kMinRcond = 1e-14;
 
