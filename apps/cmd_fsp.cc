@@ -495,7 +495,8 @@ void run_meta_game(const MetaGameArgs& args) {
   const size_t n = run.population_size(k);
   // The run's own problem, so the matrix is evaluated in the batches the loop evaluated it
   // in (StlFspProblem::extend_payoffs grows it by iterations): with the run's thread count
-  // these are the exact payoffs whose Nash gave the averages of iteration k.
+  // these are the exact payoffs whose Nash gave the averages of iteration k. (The problem
+  // needs an oracle; no BR is trained here.)
   const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
   trainers::StlFspProblem problem(run.scenario, *oracle, fsp_options(config), "");
   problem.load_populations_from(dir + "/policies", n);
@@ -524,11 +525,8 @@ void run_meta_game(const MetaGameArgs& args) {
       out.c_str(), n, n);
   // Its Nash equilibrium: under --averaging nash, the averages of iteration k.
   const trainers::ZeroSumSolution s = trainers::solve_zero_sum(a, n, n);
-  const auto support = [](const std::vector<double>& w) {
-    return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
-  };
-  std::printf("restricted Nash: value %.6f, support ego %td, opp %td\n", s.value, support(s.row),
-              support(s.col));
+  std::printf("restricted Nash: value %.6f, support ego %zu, opp %zu\n", s.value,
+              trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
 }
 
 }  // namespace
