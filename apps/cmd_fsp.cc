@@ -26,12 +26,16 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include "apps/commands.h"
 #include "apps/fsp_config.h"
@@ -405,8 +409,60 @@ struct ExploitArgs {
   uint64_t seed = 12345;
   bool from_population = false;
   int population_members = 1;  // with --from-population: seeded restarts, best members first
+  std::string weights;         // a mixture file (meta-game --weights-out) instead of the run's
   std::string out;
 };
+
+// "slot,ego,opp" then one row per population slot 0..n-1: the two players' mixture
+// weights (each >= 0, summing to 1 within 1e-6), as `stlgame meta-game --weights-out`
+// writes them. UserError naming the file and line otherwise.
+std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::string& path,
+                                                                     size_t n) {
+  std::istringstream in(io::read_text_file(path));
+  std::string line;
+  const auto where = [&](size_t row) { return path + " line " + std::to_string(row + 1) + ": "; };
+  if (!std::getline(in, line) || line != "slot,ego,opp") {
+    throw UserError(where(0) + "expected the header 'slot,ego,opp'");
+  }
+  std::vector<double> ego, opp;
+  for (size_t row = 1; std::getline(in, line); ++row) {
+    if (line.empty()) continue;
+    std::istringstream fields(line);
+    std::string slot, e, o, rest;
+    if (!std::getline(fields, slot, ',') || !std::getline(fields, e, ',') ||
+        !std::getline(fields, o, ',') || std::getline(fields, rest, ',')) {
+      throw UserError(where(row) + "expected three fields 'slot,ego,opp'");
+    }
+    if (slot != std::to_string(ego.size())) {
+      throw UserError(where(row) + "expected slot " + std::to_string(ego.size()));
+    }
+    for (const std::string* f : {&e, &o}) {
+      size_t used = 0;
+      double w = -1;
+      try {
+        w = std::stod(*f, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != f->size() || !(w >= 0) || !std::isfinite(w)) {
+        throw UserError(where(row) + "'" + *f + "' is not a weight >= 0");
+      }
+      (f == &e ? ego : opp).push_back(w);
+    }
+  }
+  if (ego.size() != n) {
+    throw UserError(path + ": " + std::to_string(ego.size()) + " slots, but the populations " +
+                    "of that iteration have " + std::to_string(n));
+  }
+  for (const auto* w : {&ego, &opp}) {
+    const double sum = std::accumulate(w->begin(), w->end(), 0.0);
+    if (std::abs(sum - 1.0) > 1e-6) {
+      throw UserError(path + ": the " + (w == &ego ? "ego" : "opp") + " weights sum to " +
+                      std::to_string(sum) + ", not 1");
+    }
+  }
+  return {ego, opp};
+}
 
 void run_exploit(const ExploitArgs& args) {
   const std::string& dir = args.run;
@@ -424,9 +480,14 @@ void run_exploit(const ExploitArgs& args) {
   const std::string out =
       args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   check_writable(out, "--out");  // before the BRs train, not after
-  // the averages of iteration k
-  const std::vector<double> ego_weights = run.average_weights(k, Role::kEgo);
-  const std::vector<double> opp_weights = run.average_weights(k, Role::kOpp);
+  // the averages of iteration k, or the mixtures of --weights over its populations
+  std::vector<double> ego_weights, opp_weights;
+  if (args.weights.empty()) {
+    ego_weights = run.average_weights(k, Role::kEgo);
+    opp_weights = run.average_weights(k, Role::kOpp);
+  } else {
+    std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights, run.population_size(k));
+  }
 
   trainers::GradientBrOptions br = gradient_options(config);
   br.restarts = args.restarts;
@@ -459,19 +520,22 @@ void run_exploit(const ExploitArgs& args) {
   j["restarts"] = args.restarts;  // from scratch
   j["from_population"] = args.from_population;
   j["population_members"] = seeded;
+  j["weights"] = args.weights.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.weights);
   // Which restart each BR kept: below population_members a seeded one, else from scratch.
   j["best_restart_ego"] = problem.last_best_response(Role::kEgo).best_restart;
   j["best_restart_opp"] = problem.last_best_response(Role::kOpp).best_restart;
   j["epochs"] = br.epochs;
   j["seed"] = args.seed;
+  // the run's own estimate, of its own averages only
+  const bool logged = k < done && args.weights.empty();
   j["logged_exploitability"] =
-      k < done ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
-               : nlohmann::json(nullptr);
+      logged ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
+             : nlohmann::json(nullptr);
   io::write_file_atomic(out, j.dump(1) + "\n");
   std::fprintf(stderr, "\n");
   std::printf("iteration %d: independent exploitability %.4f (gain ego %.4f, opp %.4f)", k,
               s.exploitability, s.gain_ego, s.gain_opp);
-  if (k < done) std::printf(", logged %.4f", state.history[static_cast<size_t>(k)].exploitability);
+  if (logged) std::printf(", logged %.4f", state.history[static_cast<size_t>(k)].exploitability);
   std::printf("\nwritten: %s\n", out.c_str());
 }
 
@@ -481,7 +545,9 @@ void run_exploit(const ExploitArgs& args) {
 struct MetaGameArgs {
   std::string run;
   int iteration = -1;  // -1: the final populations
+  int central = 1;     // equilibria averaged (solve_zero_sum_central); 1: the LP's vertex
   std::string out;
+  std::string weights_out;
 };
 
 void run_meta_game(const MetaGameArgs& args) {
@@ -492,6 +558,8 @@ void run_meta_game(const MetaGameArgs& args) {
   const std::string out =
       args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
   check_writable(out, "--out");
+  if (args.central < 1) throw UserError("--central must be >= 1");
+  if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
   const size_t n = run.population_size(k);
   // The run's own problem, so the matrix is evaluated in the batches the loop evaluated it
   // in (StlFspProblem::extend_payoffs grows it by iterations): with the run's thread count
@@ -523,10 +591,27 @@ void run_meta_game(const MetaGameArgs& args) {
       "written: %s (%zu x %zu: the ego's hard robustness, ego slot i against opp slot "
       "j)\n",
       out.c_str(), n, n);
-  // Its Nash equilibrium: under --averaging nash, the averages of iteration k.
-  const trainers::ZeroSumSolution s = trainers::solve_zero_sum(a, n, n);
-  std::printf("restricted Nash: value %.6f, support ego %zu, opp %zu\n", s.value,
-              trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
+  // Its Nash equilibrium: under --averaging nash (and --central 1), the averages of
+  // iteration k.
+  const trainers::ZeroSumSolution s =
+      args.central == 1 ? trainers::solve_zero_sum(a, n, n)
+                        : trainers::solve_zero_sum_central(a, n, n, args.central, config.seed);
+  std::printf(
+      "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
+      args.central == 1 ? ""
+                        : (" (mean of " + std::to_string(args.central) + " equilibria)").c_str(),
+      s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
+  if (!args.weights_out.empty()) {
+    std::string w = "slot,ego,opp\n";
+    char line[96];
+    for (size_t i = 0; i < n; ++i) {
+      std::snprintf(line, sizeof line, "%zu,%.17g,%.17g\n", i, s.row[i], s.col[i]);
+      w += line;
+    }
+    io::write_file_atomic(args.weights_out, w);
+    std::printf("written: %s (its weights; stlgame exploit --weights checks them)\n",
+                args.weights_out.c_str());
+  }
 }
 
 }  // namespace
@@ -550,6 +635,9 @@ void register_exploit_command(CLI::App& app) {
                   "with --from-population: that many seeded restarts, from the best members "
                   "down")
       ->capture_default_str();
+  cmd->add_option("--weights", args->weights,
+                  "check these mixtures of the iteration's populations instead of the run's "
+                  "averages: a CSV 'slot,ego,opp' (stlgame meta-game --weights-out)");
   cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
   cmd->callback([args]() { run_exploit(*args); });
 }
@@ -565,6 +653,12 @@ void register_meta_game_command(CLI::App& app) {
                   "the populations of iteration k (default: the final ones)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--out", args->out, "CSV file (default RUN/meta_game_K.csv)");
+  cmd->add_option("--central", args->central,
+                  "the mean of N equilibria (the LP's vertex and N-1 from shuffled copies of "
+                  "the game), not one vertex: degenerate games have many")
+      ->capture_default_str();
+  cmd->add_option("--weights-out", args->weights_out,
+                  "also write the equilibrium's weights, CSV 'slot,ego,opp'");
   cmd->callback([args]() { run_meta_game(*args); });
 }
 

@@ -144,6 +144,24 @@ expect_error meta_game_run "is not a run folder" meta-game --run "$tmp"
 expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 finished iterations" meta-game --run "$tmp/run1" --iteration 3
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
+expect_error meta_game_central "--central must be >= 1" meta-game --run "$tmp/run1" --central 0
+expect_error meta_game_weights_out "--weights-out '$tmp/none/w.csv': cannot write into folder" meta-game --run "$tmp/run1" --weights-out "$tmp/none/w.csv"
+[ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
+# exploit --weights: mixtures of the final populations (3 slots), checked before any BR trains
+printf 'a,b\n' >"$tmp/w_header.csv"
+printf 'slot,ego,opp\n0,0.5,0.5\n1,0.5,0.5\n' >"$tmp/w_count.csv"
+printf 'slot,ego,opp\n0,0.5,0.5\n2,0.5,0.5\n1,0,0\n' >"$tmp/w_slot.csv"
+printf 'slot,ego,opp\n0,0.5,0.5\n1,0.4,0.5\n2,0,0\n' >"$tmp/w_sum.csv"
+printf 'slot,ego,opp\n0,0.5,0.5\n1,0.5,-0.5\n2,0,1\n' >"$tmp/w_negative.csv"
+printf 'slot,ego,opp\n0,1,1\n1,0,0,0\n2,0,0\n' >"$tmp/w_fields.csv"
+expect_error exploit_weights_file "$tmp/none.csv" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/none.csv"
+expect_error exploit_weights_header "line 1: expected the header 'slot,ego,opp'" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_header.csv"
+expect_error exploit_weights_count "2 slots, but the populations of that iteration have 3" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_count.csv"
+expect_error exploit_weights_slot "line 3: expected slot 1" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_slot.csv"
+expect_error exploit_weights_sum "the ego weights sum to 0.900000, not 1" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_sum.csv"
+expect_error exploit_weights_negative "line 3: '-0.5' is not a weight >= 0" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_negative.csv"
+expect_error exploit_weights_fields "line 3: expected three fields" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_fields.csv"
+ls "$tmp/run1"/exploit_*.json >/dev/null 2>&1 && { echo "FAIL: a refused exploit wrote a result"; fail=1; }
 for c in export eval br meta-game; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
 done

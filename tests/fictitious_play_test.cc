@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -231,6 +232,35 @@ INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
                                            "restricted_game_vehicles_33.txt",
                                            "restricted_game_vehicles_127.txt",
                                            "restricted_game_vehicles_393.csv"));
+
+TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {
+  // RPS with rock duplicated: the equilibria give the two rocks any split of 1/3. A vertex
+  // gives it all to one; the mean of 8 equilibria of shuffled copies splits it.
+  Eigen::MatrixXd dup(4, 3);
+  dup << 0, -1, 1, 0, -1, 1, 1, 0, -1, -1, 1, 0;
+  const ZeroSumSolution vertex = solve_zero_sum(row_major(dup), 4, 3);
+  EXPECT_NEAR(std::min(vertex.row[0], vertex.row[1]), 0.0, 1e-12);
+  const ZeroSumSolution c = solve_zero_sum_central(row_major(dup), 4, 3, 8, 1);
+  EXPECT_NEAR(c.row[0] + c.row[1], 1.0 / 3, 1e-12);
+  EXPECT_GT(std::min(c.row[0], c.row[1]), 1.0 / 30);
+  expect_strategy({c.row[2], c.row[3]}, {1.0 / 3, 1.0 / 3});
+  expect_strategy(c.col, {1.0 / 3, 1.0 / 3, 1.0 / 3});
+  EXPECT_NEAR(c.value, 0.0, 1e-12);
+  // One vertex: the LP's own.
+  const ZeroSumSolution one = solve_zero_sum_central(row_major(dup), 4, 3, 1, 1);
+  EXPECT_EQ(one.row, vertex.row);
+  // A run's 393 x 393 game: the mean of 4 equilibria has the game's value and plays more
+  // of the tied members than the vertex.
+  size_t m = 0, n = 0;
+  const std::vector<double> a = read_game("restricted_game_vehicles_393.csv", m, n);
+  const ZeroSumSolution v = solve_zero_sum(a, m, n);
+  const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 4, 1);
+  EXPECT_NEAR(mean.value, v.value, 1e-9);
+  const auto support = [](const std::vector<double>& w) {
+    return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
+  };
+  EXPECT_GT(support(mean.row), support(v.row));
+}
 
 TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
   // Entries from a handful of values, rows and columns duplicated: every kind of tie.

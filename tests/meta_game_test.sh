@@ -4,7 +4,9 @@
 # iteration k has 1 + 2k rows and columns of slots, entry (0, 0) is the logged
 # U(avg, avg) of iteration 0 (both averages are the initial policies), and the Nash value
 # it prints for iteration k is the logged U(avg, avg) of iteration k (the rollout of the
-# two averages the LP gave, in float32).
+# two averages the LP gave, in float32). --weights-out writes those averages, and `exploit
+# --weights` of them gives the check of the run's own averages; --central 4 writes
+# another equilibrium of the same value.
 # Usage: meta_game_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -18,6 +20,17 @@ fail=0
 for k in 0 2 3; do
   "$bin" --threads 1 meta-game --run "$tmp/run" --iteration $k >"$tmp/out$k.txt" 2>"$tmp/err$k.txt" ||
     { cat "$tmp/err$k.txt"; exit 1; }
+done
+"$bin" --threads 1 meta-game --run "$tmp/run" --weights-out "$tmp/w1.csv" >"$tmp/w1.txt" 2>&1 ||
+  { cat "$tmp/w1.txt"; exit 1; }
+"$bin" --threads 1 meta-game --run "$tmp/run" --central 4 --weights-out "$tmp/w4.csv" \
+  >"$tmp/w4.txt" 2>&1 || { cat "$tmp/w4.txt"; exit 1; }
+for w in own w1; do
+  flags=()
+  [ $w = w1 ] && flags=(--weights "$tmp/w1.csv")
+  "$bin" --threads 1 exploit --run "$tmp/run" --epochs 5 --restarts 1 "${flags[@]}" \
+    --out "$tmp/exploit_$w.json" >/dev/null 2>"$tmp/exploit_$w.log" ||
+    { cat "$tmp/exploit_$w.log"; exit 1; }
 done
 /usr/bin/python3 - "$tmp" <<'PY' || fail=1
 import csv, json, re, sys
@@ -46,6 +59,26 @@ for k in (0, 2, 3):
             print(f"FAIL iteration {k}: supports {m.group(2)}/{m.group(3)}, logged {support}"); ok = False
     if k == 0 and abs(float(rows[1][1]) - history[0]["average_value"]) > 1e-6:
         print(f"FAIL: entry (0, 0) {rows[1][1]}, logged U(pi_0, pi_0) {history[0]['average_value']}"); ok = False
+# the final averages (iteration 3), as --weights-out writes them
+state = json.load(open(f"{tmp}/run/state.json"))
+w1 = list(csv.reader(open(f"{tmp}/w1.csv")))
+if w1[0] != ["slot", "ego", "opp"] or [r[0] for r in w1[1:]] != [str(i) for i in range(7)]:
+    print(f"FAIL --weights-out: not 'slot,ego,opp' with slots 0..6: {w1[:2]}"); ok = False
+elif [float(r[1]) for r in w1[1:]] != state["ego_weights"] or [float(r[2]) for r in w1[1:]] != state["opp_weights"]:
+    print("FAIL --weights-out: the weights are not the run's final averages"); ok = False
+own, given = (json.load(open(f"{tmp}/exploit_{w}.json")) for w in ("own", "w1"))
+if given["exploitability"] != own["exploitability"] or given["weights"] != f"{tmp}/w1.csv":
+    print(f"FAIL exploit --weights: {given['exploitability']} (weights {given['weights']}) against {own['exploitability']} for the run's averages"); ok = False
+if given["logged_exploitability"] is not None:
+    print("FAIL exploit --weights: a logged exploitability for weights the run did not log"); ok = False
+m1 = re.search(r"restricted Nash: value (-?[0-9.]+)", open(f"{tmp}/w1.txt").read())
+m4 = re.search(r"restricted Nash \(mean of 4 equilibria\): value (-?[0-9.]+)", open(f"{tmp}/w4.txt").read())
+w4 = list(csv.reader(open(f"{tmp}/w4.csv")))[1:]
+if not (m1 and m4) or abs(float(m1.group(1)) - float(m4.group(1))) > 1e-6:
+    print("FAIL --central 4: not the value of the vertex"); ok = False
+for col in (1, 2):
+    if abs(sum(float(r[col]) for r in w4) - 1) > 1e-9 or min(float(r[col]) for r in w4) < 0:
+        print(f"FAIL --central 4: column {col} is not a distribution"); ok = False
 sys.exit(0 if ok else 1)
 PY
 exit $fail

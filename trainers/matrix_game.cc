@@ -4,12 +4,17 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numeric>
+#include <random>
 #include <string>
 
 #include "stlgame/error.h"
 
 namespace stlgame::trainers {
 namespace {
+
+using RowMajorMap =
+    Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 
 // Tolerances for a constraint matrix with entries in [1, 2]. A pivot element below
 // kPivotTol is never used: dividing by a near-zero element is what lost accuracy on the
@@ -94,8 +99,9 @@ class Tableau {
 
   void pivot(Eigen::Index leave, Eigen::Index enter) {
     t_.row(leave) /= t_(leave, enter);
+    const Eigen::VectorXd factor = t_.col(enter);
     for (Eigen::Index i = 0; i <= m_; ++i) {
-      if (i != leave && t_(i, enter) != 0.0) t_.row(i) -= t_(i, enter) * t_.row(leave);
+      if (i != leave && factor(i) != 0.0) t_.row(i) -= factor(i) * t_.row(leave);
     }
     basis_[static_cast<size_t>(leave)] = enter;
   }
@@ -132,15 +138,35 @@ class Tableau {
   Eigen::Index m_, n_;
   Eigen::MatrixXd full_;  // [B | I]
   std::vector<Eigen::Index> basis_;
-  Eigen::MatrixXd t_;
+  // Row-major: a pivot and the lexicographic ratio test sweep rows, and the tableau of a
+  // 400 x 400 game (2.6 MB) no longer fits in cache, so column-major rows were strided.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> t_;
 };
+
+// The certificate of an equilibrium (row, col) of `payoff`: no pure deviation gains more
+// than round-off, 1e-9 of the payoff range.
+ZeroSumSolution certified(const RowMajorMap& payoff, const Eigen::VectorXd& row,
+                          const Eigen::VectorXd& col, double range) {
+  const double best_row = (payoff * col).maxCoeff();
+  const double best_col = (row.transpose() * payoff).minCoeff();
+  char gap[64];
+  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, payoff range %.3g)", best_row - best_col,
+                range);
+  STLGAME_CHECK(best_row - best_col <= 1e-9 * range,
+                std::string("the LP solution is an equilibrium") + gap);
+  ZeroSumSolution s;
+  s.row.assign(row.data(), row.data() + row.size());
+  s.col.assign(col.data(), col.data() + col.size());
+  s.value = row.dot(payoff * col);
+  return s;
+}
 
 }  // namespace
 
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols) {
   STLGAME_CHECK(rows > 0 && cols > 0 && a.size() == rows * cols, "payoff matrix shape");
-  const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>
-      payoff(a.data(), static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+  const RowMajorMap payoff(a.data(), static_cast<Eigen::Index>(rows),
+                           static_cast<Eigen::Index>(cols));
   STLGAME_CHECK(payoff.allFinite(), "payoff matrix entries must be finite");
   const double lo = payoff.minCoeff(), hi = payoff.maxCoeff();
   const double range = std::max(hi - lo, 1.0);
@@ -199,21 +225,34 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   }
   STLGAME_CHECK(t.objective() > 0, "the LP optimum is positive");
   Eigen::VectorXd col = t.primal(), row = t.dual();
-  col /= col.sum();
-  row /= row.sum();
-  // The certificate: no pure deviation gains more than round-off.
-  const double best_row = (payoff * col).maxCoeff();
-  const double best_col = (row.transpose() * payoff).minCoeff();
-  char gap[64];
-  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, payoff range %.3g)", best_row - best_col,
-                range);
-  STLGAME_CHECK(best_row - best_col <= 1e-9 * range,
-                std::string("the LP solution is an equilibrium") + gap);
-  ZeroSumSolution s;
-  s.row.assign(row.data(), row.data() + m);
-  s.col.assign(col.data(), col.data() + n);
-  s.value = row.dot(payoff * col);
-  return s;
+  return certified(payoff, row / row.sum(), col / col.sum(), range);
+}
+
+ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
+                                       int vertices, uint64_t seed) {
+  STLGAME_CHECK(vertices >= 1, "at least one vertex");
+  ZeroSumSolution first = solve_zero_sum(a, rows, cols);
+  const RowMajorMap payoff(a.data(), static_cast<Eigen::Index>(rows),
+                           static_cast<Eigen::Index>(cols));
+  Eigen::VectorXd row = Eigen::Map<const Eigen::VectorXd>(first.row.data(), payoff.rows());
+  Eigen::VectorXd col = Eigen::Map<const Eigen::VectorXd>(first.col.data(), payoff.cols());
+  std::mt19937_64 rng(seed);
+  std::vector<size_t> pr(rows), pc(cols);
+  std::vector<double> shuffled(a.size());
+  for (int v = 1; v < vertices; ++v) {
+    std::iota(pr.begin(), pr.end(), size_t{0});
+    std::iota(pc.begin(), pc.end(), size_t{0});
+    std::shuffle(pr.begin(), pr.end(), rng);
+    std::shuffle(pc.begin(), pc.end(), rng);
+    for (size_t i = 0; i < rows; ++i) {
+      for (size_t j = 0; j < cols; ++j) shuffled[i * cols + j] = a[pr[i] * cols + pc[j]];
+    }
+    const ZeroSumSolution s = solve_zero_sum(shuffled, rows, cols);
+    for (size_t i = 0; i < rows; ++i) row(static_cast<Eigen::Index>(pr[i])) += s.row[i];
+    for (size_t j = 0; j < cols; ++j) col(static_cast<Eigen::Index>(pc[j])) += s.col[j];
+  }
+  const double range = std::max(payoff.maxCoeff() - payoff.minCoeff(), 1.0);
+  return certified(payoff, row / row.sum(), col / col.sum(), range);
 }
 
 }  // namespace stlgame::trainers

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace stlgame::trainers {
@@ -22,5 +23,16 @@ struct ZeroSumSolution {
 // checked to be an equilibrium to 1e-9 of A's range. Among several equilibria it returns
 // a vertex of the polytope.
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols);
+
+// A central equilibrium: the mean of `vertices` equilibria, solve_zero_sum's own and those
+// of copies of the game with rows and columns in random orders (std::mt19937_64(seed)),
+// which reach other vertices of a degenerate game's equilibrium set. The equilibria of a
+// zero-sum game form a convex product set, so the mean is one too (checked as
+// solve_zero_sum checks). Restricted games of FSP runs have many tied strategies, and a
+// vertex plays as few of them as it can; outside the restricted game the mean is never
+// more exploitable than the vertices are on average (exploitability is convex in the
+// mixture).
+ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
+                                       int vertices, uint64_t seed);
 
 }  // namespace stlgame::trainers
