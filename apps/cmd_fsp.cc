@@ -364,7 +364,8 @@ void run_fsp(FspArgs args) {
   if (state.next_iteration() < config.iterations) record_session(dir, state.next_iteration());
   const auto start = std::chrono::steady_clock::now();
   int done = 0;
-  trainers::FspOptions options{config.iterations, trainers::parse_averaging_rule(config.averaging)};
+  trainers::FspOptions options{config.iterations, trainers::parse_averaging_rule(config.averaging),
+                               config.nash_equilibria};
   progress.begin_iteration(state.next_iteration());
   state = trainers::run_fictitious_play(
       problem, options, state,
@@ -545,7 +546,7 @@ void run_exploit(const ExploitArgs& args) {
 struct MetaGameArgs {
   std::string run;
   int iteration = -1;  // -1: the final populations
-  int central = 1;     // equilibria averaged (solve_zero_sum_central); 1: the LP's vertex
+  int equilibria = 0;  // equilibria averaged (restricted_nash_weights); 0: the run's own
   std::string out;
   std::string weights_out;
 };
@@ -558,7 +559,7 @@ void run_meta_game(const MetaGameArgs& args) {
   const std::string out =
       args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
   check_writable(out, "--out");
-  if (args.central < 1) throw UserError("--central must be >= 1");
+  const int equilibria = args.equilibria == 0 ? config.nash_equilibria : args.equilibria;
   if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
   const size_t n = run.population_size(k);
   // The run's own problem, so the matrix is evaluated in the batches the loop evaluated it
@@ -591,15 +592,12 @@ void run_meta_game(const MetaGameArgs& args) {
       "written: %s (%zu x %zu: the ego's hard robustness, ego slot i against opp slot "
       "j)\n",
       out.c_str(), n, n);
-  // Its Nash equilibrium: under --averaging nash (and --central 1), the averages of
+  // Its Nash equilibrium: under --averaging nash, the one the loop found, the averages of
   // iteration k.
-  const trainers::ZeroSumSolution s =
-      args.central == 1 ? trainers::solve_zero_sum(a, n, n)
-                        : trainers::solve_zero_sum_central(a, n, n, args.central, config.seed);
+  const trainers::ZeroSumSolution s = trainers::restricted_nash(a, n, n, equilibria, k);
   std::printf(
       "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
-      args.central == 1 ? ""
-                        : (" (mean of " + std::to_string(args.central) + " equilibria)").c_str(),
+      equilibria == 1 ? "" : (" (mean of " + std::to_string(equilibria) + " equilibria)").c_str(),
       s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
   if (!args.weights_out.empty()) {
     std::string w = "slot,ego,opp\n";
@@ -653,10 +651,10 @@ void register_meta_game_command(CLI::App& app) {
                   "the populations of iteration k (default: the final ones)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--out", args->out, "CSV file (default RUN/meta_game_K.csv)");
-  cmd->add_option("--central", args->central,
+  cmd->add_option("--nash-equilibria", args->equilibria,
                   "the mean of N equilibria (the LP's vertex and N-1 from shuffled copies of "
-                  "the game), not one vertex: degenerate games have many")
-      ->capture_default_str();
+                  "the game; degenerate games have many), default the run's --nash-equilibria")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--weights-out", args->weights_out,
                   "also write the equilibrium's weights, CSV 'slot,ego,opp'");
   cmd->callback([args]() { run_meta_game(*args); });
@@ -699,6 +697,11 @@ void register_fsp_command(CLI::App& app) {
                   "with --averaging nash: each BR adds its N best restarts to the population "
                   "(the BR and N-1 runners-up), more strategies for the restricted game at no "
                   "extra training")
+      ->capture_default_str();
+  cmd->add_option("--nash-equilibria", c.nash_equilibria,
+                  "with --averaging nash: the averages are the mean of N equilibria of the "
+                  "restricted game (its LP vertex and N-1 from shuffled copies), not one "
+                  "vertex (docs/fsp.md)")
       ->capture_default_str();
   cmd->add_option("--warm-start-from", c.warm_start_from,
                   "with --warm-start: previous (the previous BR) | best (the member that does "

@@ -43,6 +43,7 @@ void visit(Self& c, Visitor&& v) {
   v("warm_start_from", c.warm_start_from);
   v("warm_start_members", c.warm_start_members);
   v("keep_restarts", c.keep_restarts);
+  v("nash_equilibria", c.nash_equilibria);
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
@@ -129,6 +130,11 @@ void FspConfig::validate() const {
     throw UserError("--keep-restarts " + std::to_string(keep_restarts) +
                     " needs --averaging nash: the '" + averaging +
                     "' rule weights one BR per iteration");
+  }
+  if (nash_equilibria < 1) throw UserError("--nash-equilibria must be >= 1");
+  if (nash_equilibria > 1 && averaging != "nash") {
+    throw UserError("--nash-equilibria " + std::to_string(nash_equilibria) +
+                    " needs --averaging nash: the '" + averaging + "' rule solves no game");
   }
   if (keep_restarts > 1 && br != "grad") {
     throw UserError("--keep-restarts applies to --br grad only: a PPO BR has one policy");

@@ -29,6 +29,7 @@ struct FspConfig {
   std::string warm_start_from = "previous";  // previous | best (the best population member)
   int warm_start_members = 1;  // with best: the restarts started from the best members
   int keep_restarts = 1;       // population members per BR: the BR and its best runners-up
+  int nash_equilibria = 1;     // with averaging nash: equilibria averaged (1: the LP's vertex)
   std::string train_semantics = "lse";
   double temperature = 10.0;
   int64_t opponent_samples = 0;

@@ -74,6 +74,8 @@ expect_error fsp_warm_from_alone "--warm-start-from best needs --warm-start" fsp
 expect_error fsp_warm_members_prev "--warm-start-members 2 needs --warm-start --warm-start-from best" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-members 2 --out "$tmp/run_warm"
 expect_error fsp_keep_uniform "--keep-restarts 2 needs --averaging nash: the 'uniform' rule weights one BR per iteration" fsp --scenario "$configs/vehicles.yaml" --keep-restarts 2 --out "$tmp/run_keep"
 expect_error fsp_keep_many "--keep-restarts must be in [1, --restarts] (2), got 3" fsp --scenario "$configs/vehicles.yaml" --averaging nash --restarts 2 --keep-restarts 3 --out "$tmp/run_keep"
+expect_error fsp_equilibria_uniform "--nash-equilibria 4 needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-equilibria 4 --out "$tmp/run_keep"
+expect_error fsp_equilibria_zero "--nash-equilibria must be >= 1" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 0 --out "$tmp/run_keep"
 expect_error fsp_keep_ppo "--keep-restarts applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --averaging nash --keep-restarts 2 --out "$tmp/run_keep"
 expect_error fsp_warm_members_many "--warm-start-members must be in [1, --restarts] (4), got 5" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from best --warm-start-members 5 --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"
@@ -144,7 +146,7 @@ expect_error meta_game_run "is not a run folder" meta-game --run "$tmp"
 expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 finished iterations" meta-game --run "$tmp/run1" --iteration 3
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
-expect_error meta_game_central "--central must be >= 1" meta-game --run "$tmp/run1" --central 0
+expect_error meta_game_equilibria "--nash-equilibria" meta-game --run "$tmp/run1" --nash-equilibria 0
 expect_error meta_game_weights_out "--weights-out '$tmp/none/w.csv': cannot write into folder" meta-game --run "$tmp/run1" --weights-out "$tmp/none/w.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 # exploit --weights: mixtures of the final populations (3 slots), checked before any BR trains

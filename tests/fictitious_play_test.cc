@@ -293,6 +293,29 @@ TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(x(i), 1.0 / 3.0, 1e-12);
 }
 
+TEST(FictitiousPlay, RestrictedNashRuleWithSeveralEquilibriaSpreadsOverCopies) {
+  // The same double oracle, the averages the mean of 4 equilibria (--nash-equilibria 4).
+  // From iteration 2 on, every BR is a copy of an action already in the population, and
+  // the mean of 4 equilibria still plays each action 1/3, spread over its copies.
+  MatrixGame game(rock_paper_scissors());
+  FspOptions options;
+  options.iterations = 8;
+  options.averaging = AveragingRule::kRestrictedNash;
+  options.nash_equilibria = 4;
+  const FspState state = run_fictitious_play(game, options, FspState{});
+  for (int k = 2; k < 8; ++k) EXPECT_NEAR(state.history[k].exploitability, 0.0, 1e-12) << k;
+  const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 3);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(x(i), 1.0 / 3.0, 1e-12);
+  const auto played = std::count_if(state.ego_weights.begin(), state.ego_weights.end(),
+                                    [](double w) { return w > 0; });
+  EXPECT_GT(played, 3);                     // some action is played by more than one copy
+  MatrixGame fresh(rock_paper_scissors());  // the LP's vertices alone play 3 members
+  const FspState vertex = play(fresh, 8, AveragingRule::kRestrictedNash);
+  EXPECT_EQ(std::count_if(vertex.ego_weights.begin(), vertex.ego_weights.end(),
+                          [](double w) { return w > 0; }),
+            3);
+}
+
 TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {
   MatrixGame game(biased_matching_pennies());
   const FspState state = play(game, 5, AveragingRule::kRestrictedNash);

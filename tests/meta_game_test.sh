@@ -5,8 +5,9 @@
 # U(avg, avg) of iteration 0 (both averages are the initial policies), and the Nash value
 # it prints for iteration k is the logged U(avg, avg) of iteration k (the rollout of the
 # two averages the LP gave, in float32). --weights-out writes those averages, and `exploit
-# --weights` of them gives the check of the run's own averages; --central 4 writes
-# another equilibrium of the same value.
+# --weights` of them gives the check of the run's own averages; --nash-equilibria 4 writes
+# another equilibrium of the same value. A run with --nash-equilibria 3 logs the means of 3
+# equilibria as its averages, and meta-game finds the same ones.
 # Usage: meta_game_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -23,8 +24,14 @@ for k in 0 2 3; do
 done
 "$bin" --threads 1 meta-game --run "$tmp/run" --weights-out "$tmp/w1.csv" >"$tmp/w1.txt" 2>&1 ||
   { cat "$tmp/w1.txt"; exit 1; }
-"$bin" --threads 1 meta-game --run "$tmp/run" --central 4 --weights-out "$tmp/w4.csv" \
+"$bin" --threads 1 meta-game --run "$tmp/run" --nash-equilibria 4 --weights-out "$tmp/w4.csv" \
   >"$tmp/w4.txt" 2>&1 || { cat "$tmp/w4.txt"; exit 1; }
+# a run whose averages are means of 3 equilibria: meta-game of iteration 1 finds them
+"$bin" --threads 1 fsp --scenario "$scenario" --init 1 --iterations 2 --epochs 10 --restarts 2 \
+  --keep-restarts 2 --averaging nash --nash-equilibria 3 --seed 5 --hidden 8 --plot-samples 0 \
+  --no-plots --out "$tmp/run3" >/dev/null 2>"$tmp/fsp3.log" || { cat "$tmp/fsp3.log"; exit 1; }
+"$bin" --threads 1 meta-game --run "$tmp/run3" --iteration 1 --weights-out "$tmp/w3.csv" \
+  >"$tmp/w3.txt" 2>&1 || { cat "$tmp/w3.txt"; exit 1; }
 for w in own w1; do
   flags=()
   [ $w = w1 ] && flags=(--weights "$tmp/w1.csv")
@@ -79,6 +86,13 @@ if not (m1 and m4) or abs(float(m1.group(1)) - float(m4.group(1))) > 1e-6:
 for col in (1, 2):
     if abs(sum(float(r[col]) for r in w4) - 1) > 1e-9 or min(float(r[col]) for r in w4) < 0:
         print(f"FAIL --central 4: column {col} is not a distribution"); ok = False
+history3 = json.load(open(f"{tmp}/run3/state.json"))["history"]
+w3 = list(csv.reader(open(f"{tmp}/w3.csv")))[1:]
+m3 = re.search(r"restricted Nash \(mean of 3 equilibria\): value (-?[0-9.]+)", open(f"{tmp}/w3.txt").read())
+if [float(r[1]) for r in w3] != history3[1]["ego_average"] or [float(r[2]) for r in w3] != history3[1]["opp_average"]:
+    print("FAIL --nash-equilibria 3: meta-game's weights are not the run's averages of iteration 1"); ok = False
+if not m3 or abs(float(m3.group(1)) - history3[1]["average_value"]) > 1e-5:
+    print(f"FAIL --nash-equilibria 3: value {m3 and m3.group(1)}, logged {history3[1]['average_value']}"); ok = False
 sys.exit(0 if ok else 1)
 PY
 exit $fail

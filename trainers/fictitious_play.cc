@@ -35,9 +35,17 @@ std::vector<double> FspProblem::payoff_matrix() {
   throw UserError("the 'nash' averaging rule needs a problem that has a payoff matrix");
 }
 
+ZeroSumSolution restricted_nash(const std::vector<double>& payoffs, size_t ego_count,
+                                size_t opp_count, int equilibria, int k) {
+  STLGAME_CHECK(equilibria >= 1, "at least one equilibrium");
+  return equilibria == 1 ? solve_zero_sum(payoffs, ego_count, opp_count)
+                         : solve_zero_sum_central(payoffs, ego_count, opp_count, equilibria,
+                                                  static_cast<uint64_t>(k));
+}
+
 std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
-    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count) {
-  ZeroSumSolution s = solve_zero_sum(payoffs, ego_count, opp_count);
+    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count, int equilibria, int k) {
+  ZeroSumSolution s = restricted_nash(payoffs, ego_count, opp_count, equilibria, k);
   return {std::move(s.row), std::move(s.col)};
 }
 
@@ -115,8 +123,9 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
     const int64_t steps_before = problem.simulated_steps();
     IterationSummary s = play_iteration(problem, state.ego_weights, state.opp_weights, k);
     if (options.averaging == AveragingRule::kRestrictedNash) {
-      std::tie(state.ego_weights, state.opp_weights) = restricted_nash_weights(
-          problem.payoff_matrix(), state.ego_weights.size() + m, state.opp_weights.size() + m);
+      std::tie(state.ego_weights, state.opp_weights) =
+          restricted_nash_weights(problem.payoff_matrix(), state.ego_weights.size() + m,
+                                  state.opp_weights.size() + m, options.nash_equilibria, k + 1);
     } else {
       state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
       state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);

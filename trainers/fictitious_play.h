@@ -16,6 +16,8 @@
 #include <utility>
 #include <vector>
 
+#include "trainers/matrix_game.h"
+
 namespace stlgame::trainers {
 
 enum class Role { kEgo, kOpp };
@@ -82,6 +84,9 @@ struct FspState {
 struct FspOptions {
   int iterations = 50;
   AveragingRule averaging = AveragingRule::kUniform;
+  // With kRestrictedNash: the averages are the mean of this many equilibria of the
+  // restricted game (solve_zero_sum_central), not the LP's vertex alone.
+  int nash_equilibria = 1;
 };
 
 enum class CallbackResult { kContinue, kStop };
@@ -104,8 +109,14 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
 // at iteration k (uniform and gwfp: the rule depends on nothing else).
 std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule);
 
-// Both players' restricted-game Nash weights for a payoff matrix [ego x opp], row-major.
+// Both players' restricted-game Nash weights for a payoff matrix [ego x opp], row-major:
+// the averages of iteration k. With equilibria > 1 the mean of that many equilibria
+// (solve_zero_sum_central, shuffled with seed k, so a resumed run and `stlgame meta-game`
+// find the same ones).
+ZeroSumSolution restricted_nash(const std::vector<double>& payoffs, size_t ego_count,
+                                size_t opp_count, int equilibria = 1, int k = 0);
 std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
-    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count);
+    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count, int equilibria = 1,
+    int k = 0);
 
 }  // namespace stlgame::trainers
