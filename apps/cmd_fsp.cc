@@ -597,7 +597,7 @@ void run_meta_game(const MetaGameArgs& args) {
   const trainers::ZeroSumSolution s = trainers::restricted_nash(a, n, n, equilibria, k);
   std::printf(
       "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
-      equilibria == 1 ? "" : (" (mean of " + std::to_string(equilibria) + " equilibria)").c_str(),
+      equilibria == 1 ? "" : (" (mean of " + std::to_string(s.equilibria) + " equilibria)").c_str(),
       s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
   if (!args.weights_out.empty()) {
     std::string w = "slot,ego,opp\n";

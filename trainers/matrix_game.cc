@@ -7,6 +7,7 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <utility>
 
 #include "stlgame/error.h"
 
@@ -99,9 +100,8 @@ class Tableau {
 
   void pivot(Eigen::Index leave, Eigen::Index enter) {
     t_.row(leave) /= t_(leave, enter);
-    const Eigen::VectorXd factor = t_.col(enter);
     for (Eigen::Index i = 0; i <= m_; ++i) {
-      if (i != leave && factor(i) != 0.0) t_.row(i) -= factor(i) * t_.row(leave);
+      if (i != leave && t_(i, enter) != 0.0) t_.row(i) -= t_(i, enter) * t_.row(leave);
     }
     basis_[static_cast<size_t>(leave)] = enter;
   }
@@ -138,21 +138,31 @@ class Tableau {
   Eigen::Index m_, n_;
   Eigen::MatrixXd full_;  // [B | I]
   std::vector<Eigen::Index> basis_;
-  // Row-major: a pivot and the lexicographic ratio test sweep rows, and the tableau of a
-  // 400 x 400 game (2.6 MB) no longer fits in cache, so column-major rows were strided.
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> t_;
+  Eigen::MatrixXd t_;
 };
+
+double payoff_range(const RowMajorMap& payoff) {
+  return std::max(payoff.maxCoeff() - payoff.minCoeff(), 1.0);
+}
+
+// What the best pure deviations gain against (row, col), together: 0 at an equilibrium.
+double certificate_gap(const RowMajorMap& payoff, const Eigen::VectorXd& row,
+                       const Eigen::VectorXd& col) {
+  return (payoff * col).maxCoeff() - (row.transpose() * payoff).minCoeff();
+}
+bool is_equilibrium(const RowMajorMap& payoff, const Eigen::VectorXd& row,
+                    const Eigen::VectorXd& col) {
+  return certificate_gap(payoff, row, col) <= 1e-9 * payoff_range(payoff);
+}
 
 // The certificate of an equilibrium (row, col) of `payoff`: no pure deviation gains more
 // than round-off, 1e-9 of the payoff range.
 ZeroSumSolution certified(const RowMajorMap& payoff, const Eigen::VectorXd& row,
-                          const Eigen::VectorXd& col, double range) {
-  const double best_row = (payoff * col).maxCoeff();
-  const double best_col = (row.transpose() * payoff).minCoeff();
+                          const Eigen::VectorXd& col) {
   char gap[64];
-  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, payoff range %.3g)", best_row - best_col,
-                range);
-  STLGAME_CHECK(best_row - best_col <= 1e-9 * range,
+  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, payoff range %.3g)",
+                certificate_gap(payoff, row, col), payoff_range(payoff));
+  STLGAME_CHECK(is_equilibrium(payoff, row, col),
                 std::string("the LP solution is an equilibrium") + gap);
   ZeroSumSolution s;
   s.row.assign(row.data(), row.data() + row.size());
@@ -161,15 +171,10 @@ ZeroSumSolution certified(const RowMajorMap& payoff, const Eigen::VectorXd& row,
   return s;
 }
 
-}  // namespace
-
-ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols) {
-  STLGAME_CHECK(rows > 0 && cols > 0 && a.size() == rows * cols, "payoff matrix shape");
-  const RowMajorMap payoff(a.data(), static_cast<Eigen::Index>(rows),
-                           static_cast<Eigen::Index>(cols));
-  STLGAME_CHECK(payoff.allFinite(), "payoff matrix entries must be finite");
-  const double lo = payoff.minCoeff(), hi = payoff.maxCoeff();
-  const double range = std::max(hi - lo, 1.0);
+// The LP's optimal vertex (row, col), normalised, not yet certified.
+std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff) {
+  const double lo = payoff.minCoeff();
+  const double range = payoff_range(payoff);
   // Shift and scale to entries in [1, 2]: the column player's LP
   //   max 1^T v  s.t.  B v <= 1, v >= 0,   B = 1 + (A - lo) / range
   // has the feasible slack basis at v = 0; its optimum z gives the value 1 / z of B,
@@ -225,34 +230,59 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   }
   STLGAME_CHECK(t.objective() > 0, "the LP optimum is positive");
   Eigen::VectorXd col = t.primal(), row = t.dual();
-  return certified(payoff, row / row.sum(), col / col.sum(), range);
+  return {row / row.sum(), col / col.sum()};
+}
+
+RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t cols) {
+  STLGAME_CHECK(rows > 0 && cols > 0 && a.size() == rows * cols, "payoff matrix shape");
+  const RowMajorMap payoff(a.data(), static_cast<Eigen::Index>(rows),
+                           static_cast<Eigen::Index>(cols));
+  STLGAME_CHECK(payoff.allFinite(), "payoff matrix entries must be finite");
+  return payoff;
+}
+
+}  // namespace
+
+ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols) {
+  const RowMajorMap payoff = checked_payoff(a, rows, cols);
+  const auto [row, col] = lp_vertex(payoff);
+  return certified(payoff, row, col);
 }
 
 ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
                                        int vertices, uint64_t seed) {
   STLGAME_CHECK(vertices >= 1, "at least one vertex");
-  ZeroSumSolution first = solve_zero_sum(a, rows, cols);
-  const RowMajorMap payoff(a.data(), static_cast<Eigen::Index>(rows),
-                           static_cast<Eigen::Index>(cols));
-  Eigen::VectorXd row = Eigen::Map<const Eigen::VectorXd>(first.row.data(), payoff.rows());
-  Eigen::VectorXd col = Eigen::Map<const Eigen::VectorXd>(first.col.data(), payoff.cols());
+  const RowMajorMap payoff = checked_payoff(a, rows, cols);
+  auto [row, col] = lp_vertex(payoff);
+  certified(payoff, row, col);  // the game's own vertex must pass, as in solve_zero_sum
+  int found = 1;
   std::mt19937_64 rng(seed);
-  std::vector<size_t> pr(rows), pc(cols);
-  std::vector<double> shuffled(a.size());
+  std::vector<Eigen::Index> pr(rows), pc(cols);
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> shuffled(payoff.rows(),
+                                                                                  payoff.cols());
+  Eigen::VectorXd x(payoff.rows()), y(payoff.cols());
   for (int v = 1; v < vertices; ++v) {
-    std::iota(pr.begin(), pr.end(), size_t{0});
-    std::iota(pc.begin(), pc.end(), size_t{0});
+    std::iota(pr.begin(), pr.end(), Eigen::Index{0});
+    std::iota(pc.begin(), pc.end(), Eigen::Index{0});
     std::shuffle(pr.begin(), pr.end(), rng);
     std::shuffle(pc.begin(), pc.end(), rng);
     for (size_t i = 0; i < rows; ++i) {
-      for (size_t j = 0; j < cols; ++j) shuffled[i * cols + j] = a[pr[i] * cols + pc[j]];
+      for (size_t j = 0; j < cols; ++j) shuffled(i, j) = payoff(pr[i], pc[j]);
     }
-    const ZeroSumSolution s = solve_zero_sum(shuffled, rows, cols);
-    for (size_t i = 0; i < rows; ++i) row(static_cast<Eigen::Index>(pr[i])) += s.row[i];
-    for (size_t j = 0; j < cols; ++j) col(static_cast<Eigen::Index>(pc[j])) += s.col[j];
+    const RowMajorMap copy(shuffled.data(), shuffled.rows(), shuffled.cols());
+    const auto [r, c] = lp_vertex(copy);
+    for (size_t i = 0; i < rows; ++i) x(pr[i]) = r(static_cast<Eigen::Index>(i));
+    for (size_t j = 0; j < cols; ++j) y(pc[j]) = c(static_cast<Eigen::Index>(j));
+    // A copy whose vertex misses the certificate (games of near-duplicate strategies can,
+    // docs/fsp.md) is left out; the game's own vertex is always in.
+    if (!is_equilibrium(payoff, x, y)) continue;
+    row += x;
+    col += y;
+    ++found;
   }
-  const double range = std::max(payoff.maxCoeff() - payoff.minCoeff(), 1.0);
-  return certified(payoff, row / row.sum(), col / col.sum(), range);
+  ZeroSumSolution s = certified(payoff, row / found, col / found);
+  s.equilibria = found;
+  return s;
 }
 
 }  // namespace stlgame::trainers

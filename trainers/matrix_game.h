@@ -13,6 +13,7 @@ struct ZeroSumSolution {
   std::vector<double> row;  // the maximiser's mixed strategy (rows), sums to 1
   std::vector<double> col;  // the minimiser's mixed strategy (columns), sums to 1
   double value = 0;         // row^T A col: the game's value
+  int equilibria = 1;       // how many equilibria were averaged (solve_zero_sum_central)
 };
 
 // A Nash equilibrium of the zero-sum game where the row player maximises row^T A col,
@@ -24,9 +25,11 @@ struct ZeroSumSolution {
 // a vertex of the polytope.
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols);
 
-// A central equilibrium: the mean of `vertices` equilibria, solve_zero_sum's own and those
-// of copies of the game with rows and columns in random orders (std::mt19937_64(seed)),
-// which reach other vertices of a degenerate game's equilibrium set. The equilibria of a
+// A central equilibrium: the mean of up to `vertices` equilibria, solve_zero_sum's own and
+// those of copies of the game with rows and columns in random orders
+// (std::mt19937_64(seed)), which reach other vertices of a degenerate game's equilibrium
+// set; a copy whose vertex misses the certificate is left out (`equilibria` counts the
+// ones averaged). The equilibria of a
 // zero-sum game form a convex product set, so the mean is one too (checked as
 // solve_zero_sum checks). Restricted games of FSP runs have many tied strategies, and a
 // vertex plays as few of them as it can; outside the restricted game the mean is never
