@@ -79,7 +79,7 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
   if (colon != std::string::npos && colon > 0) {
     const std::string dir = text.substr(0, colon), tail = text.substr(colon + 1);
     const std::string key = tail.substr(0, tail.find('='));
-    if (key == "avg" || key == "br" || key == "brs") {
+    if (key == "avg" || key == "br" || key == "brs" || key == "weights") {
       if (!path_exists(dir + "/config.yaml")) {
         throw UserError(flag + " '" + text + "': '" + dir +
                         "' is not a run folder (no config.yaml)");
@@ -354,7 +354,8 @@ void register_eval_command(CLI::App& app) {
       "--init", args->init,
       "initial-condition pair (0-based; default: the pair the --ego run trained on, else 0)");
   cmd->add_option("--ego", args->ego,
-                  "DIR:avg | DIR:avg=K | DIR:br=K | DIR:brs=I-J | a TorchScript policy file")
+                  "DIR:avg | DIR:avg=K | DIR:br=K | DIR:brs=I-J | DIR:weights=FILE.csv (meta-game "
+                  "--weights-out) | a TorchScript policy file")
       ->required();
   cmd->add_option("--opp", args->opp,
                   "the same forms; repeat for several opponents (episode e plays opponent "

@@ -1,6 +1,7 @@
 // Commands that write policy files from a run folder:
 //
-//   stlgame export --run DIR --role ego|opp [--iteration k | --br k] --out FILE.pt
+//   stlgame export --run DIR --role ego|opp [--iteration k | --br k | --weights F.csv] --out
+//   FILE.pt
 //       a run's average (or one of its BRs) as a self-contained TorchScript module
 //       (policies/torchscript_policy.h, docs/torchscript.md);
 //   stlgame br --run DIR --role ego|opp --against SELECTION --out FILE.pt
@@ -31,6 +32,7 @@ struct ExportArgs {
   std::string run, role, out;
   int iteration = -1;
   int br = -1;
+  std::string weights;  // a mixture file instead of the run's averages
 };
 
 void run_export(const ExportArgs& args) {
@@ -38,15 +40,17 @@ void run_export(const ExportArgs& args) {
   check_writable(args.out, "--out");
   const RunFolder run = RunFolder::open(args.run);
   RunSelection sel;
+  const char* flag = args.br >= 0 ? "--br" : !args.weights.empty() ? "--weights" : "--iteration";
   if (args.br >= 0) {
     sel = parse_run_selection("br=" + std::to_string(args.br), "--br");
+  } else if (!args.weights.empty()) {
+    sel = parse_run_selection("weights=" + args.weights, "--weights");
   } else {
     sel = parse_run_selection(args.iteration < 0 ? "avg" : "avg=" + std::to_string(args.iteration),
                               "--iteration");
   }
   const auto options = at::TensorOptions().dtype(run.br.dtype);
-  const policies::MixturePolicy policy =
-      select_policy(run, role, sel, options, args.br >= 0 ? "--br" : "--iteration");
+  const policies::MixturePolicy policy = select_policy(run, role, sel, options, flag);
   const std::string source = describe(run, role, sel);
   policies::export_torchscript(policy.stack, policy.weights, run.scenario.observation_scale,
                                policies::scenario_metadata(run.scenario, args.role, source),
@@ -121,7 +125,12 @@ void register_export_command(CLI::App& app) {
       cmd->add_option("--br", args->br,
                       "the single BR of iteration k - 1 instead (0 = the initial policy)")
           ->check(CLI::NonNegativeNumber);
+  CLI::Option* weights =
+      cmd->add_option("--weights", args->weights,
+                      "the role's mixture in this file instead (CSV 'slot,ego,opp', e.g. the "
+                      "mean of several equilibria from meta-game --weights-out)");
   it->excludes(br);
+  weights->excludes(it)->excludes(br);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
       ->required();
   cmd->callback([args]() { run_export(*args); });
@@ -136,7 +145,8 @@ void register_br_command(CLI::App& app) {
   cmd->add_option("--run", args->run, "run folder")->required();
   cmd->add_option("--role", args->role, "the player to train: ego | opp")->required();
   cmd->add_option("--against", args->against,
-                  "the other player's policies: avg, avg=K, br=K or brs=I-J (uniform)")
+                  "the other player's policies: avg, avg=K, br=K, brs=I-J (uniform) or "
+                  "weights=FILE.csv (meta-game --weights-out)")
       ->required();
   cmd->add_option("--out", args->out, "the TorchScript file to write")->required();
   cmd->add_option("--epochs", args->epochs, "BR epochs (default: the run's)");

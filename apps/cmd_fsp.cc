@@ -414,57 +414,6 @@ struct ExploitArgs {
   std::string out;
 };
 
-// "slot,ego,opp" then one row per population slot 0..n-1: the two players' mixture
-// weights (each >= 0, summing to 1 within 1e-6), as `stlgame meta-game --weights-out`
-// writes them. UserError naming the file and line otherwise.
-std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::string& path,
-                                                                     size_t n) {
-  std::istringstream in(io::read_text_file(path));
-  std::string line;
-  const auto where = [&](size_t row) { return path + " line " + std::to_string(row + 1) + ": "; };
-  if (!std::getline(in, line) || line != "slot,ego,opp") {
-    throw UserError(where(0) + "expected the header 'slot,ego,opp'");
-  }
-  std::vector<double> ego, opp;
-  for (size_t row = 1; std::getline(in, line); ++row) {
-    if (line.empty()) continue;
-    std::istringstream fields(line);
-    std::string slot, e, o, rest;
-    if (!std::getline(fields, slot, ',') || !std::getline(fields, e, ',') ||
-        !std::getline(fields, o, ',') || std::getline(fields, rest, ',')) {
-      throw UserError(where(row) + "expected three fields 'slot,ego,opp'");
-    }
-    if (slot != std::to_string(ego.size())) {
-      throw UserError(where(row) + "expected slot " + std::to_string(ego.size()));
-    }
-    for (const std::string* f : {&e, &o}) {
-      size_t used = 0;
-      double w = -1;
-      try {
-        w = std::stod(*f, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != f->size() || !(w >= 0) || !std::isfinite(w)) {
-        throw UserError(where(row) + "'" + *f + "' is not a weight >= 0");
-      }
-      (f == &e ? ego : opp).push_back(w);
-    }
-  }
-  if (ego.size() != n) {
-    throw UserError(path + ": " + std::to_string(ego.size()) + " slots, but the populations " +
-                    "of that iteration have " + std::to_string(n));
-  }
-  for (const auto* w : {&ego, &opp}) {
-    const double sum = std::accumulate(w->begin(), w->end(), 0.0);
-    if (std::abs(sum - 1.0) > 1e-6) {
-      throw UserError(path + ": the " + (w == &ego ? "ego" : "opp") + " weights sum to " +
-                      std::to_string(sum) + ", not 1");
-    }
-  }
-  return {ego, opp};
-}
-
 void run_exploit(const ExploitArgs& args) {
   const std::string& dir = args.run;
   const RunFolder run = RunFolder::open(dir);
@@ -487,7 +436,12 @@ void run_exploit(const ExploitArgs& args) {
     ego_weights = run.average_weights(k, Role::kEgo);
     opp_weights = run.average_weights(k, Role::kOpp);
   } else {
-    std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights, run.population_size(k));
+    std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights);
+    if (ego_weights.size() != run.population_size(k)) {
+      throw UserError(args.weights + ": " + std::to_string(ego_weights.size()) +
+                      " slots, but the populations of iteration " + std::to_string(k) + " have " +
+                      std::to_string(run.population_size(k)));
+    }
   }
 
   trainers::GradientBrOptions br = gradient_options(config);

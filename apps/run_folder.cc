@@ -281,8 +281,11 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
     sel.first = parse_index(value.substr(0, dash), text, what);
     sel.last = parse_index(value.substr(dash + 1), text, what);
     if (sel.first > sel.last) throw UserError(what + " '" + text + "': I must be <= J in brs=I-J");
+  } else if (key == "weights" && !value.empty()) {
+    sel.kind = RunSelection::Kind::kWeights;
+    sel.path = value;
   } else {
-    throw UserError(what + " '" + text + "': expected avg, avg=K, br=K or brs=I-J");
+    throw UserError(what + " '" + text + "': expected avg, avg=K, br=K, brs=I-J or weights=FILE");
   }
   return sel;
 }
@@ -318,6 +321,19 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
       }
       weights.assign(parts.size(), 1.0 / static_cast<double>(parts.size()));
       break;
+    case RunSelection::Kind::kWeights: {
+      const auto [ego, opp] = read_weights_csv(sel.path);
+      weights = role == Role::kEgo ? ego : opp;
+      const size_t have = run.population_size(run.done());
+      if (weights.size() > have) {
+        throw UserError(what + ": " + sel.path + " weights " + std::to_string(weights.size()) +
+                        " members, but the run '" + run.dir + "' has " + std::to_string(have));
+      }
+      for (size_t i = 0; i < weights.size(); ++i) {
+        parts.push_back(run.policy(role, static_cast<int>(i), options));
+      }
+      break;
+    }
   }
   return trainers::played_mixture(parts, weights);
 }
@@ -335,8 +351,55 @@ std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {
     case RunSelection::Kind::kBestResponses:
       s += ", uniform over BRs " + std::to_string(sel.first) + ".." + std::to_string(sel.last);
       break;
+    case RunSelection::Kind::kWeights:
+      s += ", the mixture of " + sel.path;
+      break;
   }
   return s + ")";
+}
+
+std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::string& path) {
+  std::istringstream in(io::read_text_file(path));
+  std::string line;
+  const auto where = [&](size_t row) { return path + " line " + std::to_string(row + 1) + ": "; };
+  if (!std::getline(in, line) || line != "slot,ego,opp") {
+    throw UserError(where(0) + "expected the header 'slot,ego,opp'");
+  }
+  std::vector<double> ego, opp;
+  for (size_t row = 1; std::getline(in, line); ++row) {
+    if (line.empty()) continue;
+    std::istringstream fields(line);
+    std::string slot, e, o, rest;
+    if (!std::getline(fields, slot, ',') || !std::getline(fields, e, ',') ||
+        !std::getline(fields, o, ',') || std::getline(fields, rest, ',')) {
+      throw UserError(where(row) + "expected three fields 'slot,ego,opp'");
+    }
+    if (slot != std::to_string(ego.size())) {
+      throw UserError(where(row) + "expected slot " + std::to_string(ego.size()));
+    }
+    for (const std::string* f : {&e, &o}) {
+      size_t used = 0;
+      double w = -1;
+      try {
+        w = std::stod(*f, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != f->size() || !(w >= 0) || !std::isfinite(w)) {
+        throw UserError(where(row) + "'" + *f + "' is not a weight >= 0");
+      }
+      (f == &e ? ego : opp).push_back(w);
+    }
+  }
+  if (ego.empty()) throw UserError(path + ": no slots");
+  for (const auto* w : {&ego, &opp}) {
+    const double sum = std::accumulate(w->begin(), w->end(), 0.0);
+    if (std::abs(sum - 1.0) > 1e-6) {
+      throw UserError(path + ": the " + (w == &ego ? "ego" : "opp") + " weights sum to " +
+                      std::to_string(sum) + ", not 1");
+    }
+  }
+  return {ego, opp};
 }
 
 Role parse_role(const std::string& text, const std::string& what) {

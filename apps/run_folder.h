@@ -77,9 +77,10 @@ struct RunFolder {
 };
 
 struct RunSelection {
-  enum class Kind { kAverage, kBestResponse, kBestResponses };
+  enum class Kind { kAverage, kBestResponse, kBestResponses, kWeights };
   Kind kind = Kind::kAverage;
   int first = -1, last = -1;  // avg=k: first = k (-1: the final); br=k: k; brs=i-j: i, j
+  std::string path;           // weights=FILE: a mixture file (read_weights_csv)
   std::string text;
 };
 
@@ -97,6 +98,11 @@ std::string describe(const RunFolder& run, trainers::Role role, const RunSelecti
 
 // "ego" | "opp" -> Role; UserError naming `what` otherwise.
 trainers::Role parse_role(const std::string& text, const std::string& what);
+
+// A mixture file: "slot,ego,opp" then one row per population slot 0..n-1 with the two
+// players' weights (each >= 0, each column summing to 1 within 1e-6), as `stlgame
+// meta-game --weights-out` writes them. UserError naming the file and line otherwise.
+std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::string& path);
 
 bool path_exists(const std::string& path);
 // Refuses an output file path that cannot be written (empty, a folder, or in a folder that

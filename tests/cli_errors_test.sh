@@ -141,7 +141,7 @@ expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario
 # Every output path is checked before the episodes run: no JSON without its plot.
 expect_error eval_plot_folder "--plot '$tmp/none/p.png': cannot write into folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --out "$tmp/eval.json" --plot "$tmp/none/p.png"
 [ -e "$tmp/eval.json" ] && { echo "FAIL eval_plot_folder: wrote eval.json"; fail=1; }
-expect_error br_against "expected avg, avg=K, br=K or brs=I-J" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
+expect_error br_against "expected avg, avg=K, br=K, brs=I-J or weights=FILE" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
 expect_error meta_game_run "is not a run folder" meta-game --run "$tmp"
 expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 finished iterations" meta-game --run "$tmp/run1" --iteration 3
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
@@ -158,12 +158,18 @@ printf 'slot,ego,opp\n0,0.5,0.5\n1,0.5,-0.5\n2,0,1\n' >"$tmp/w_negative.csv"
 printf 'slot,ego,opp\n0,1,1\n1,0,0,0\n2,0,0\n' >"$tmp/w_fields.csv"
 expect_error exploit_weights_file "$tmp/none.csv" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/none.csv"
 expect_error exploit_weights_header "line 1: expected the header 'slot,ego,opp'" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_header.csv"
-expect_error exploit_weights_count "2 slots, but the populations of that iteration have 3" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_count.csv"
+expect_error exploit_weights_count "2 slots, but the populations of iteration 2 have 3" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_count.csv"
 expect_error exploit_weights_slot "line 3: expected slot 1" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_slot.csv"
 expect_error exploit_weights_sum "the ego weights sum to 0.900000, not 1" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_sum.csv"
 expect_error exploit_weights_negative "line 3: '-0.5' is not a weight >= 0" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_negative.csv"
 expect_error exploit_weights_fields "line 3: expected three fields" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_fields.csv"
 ls "$tmp/run1"/exploit_*.json >/dev/null 2>&1 && { echo "FAIL: a refused exploit wrote a result"; fail=1; }
+printf 'slot,ego,opp\n0,0.5,0.5\n1,0,0\n2,0,0\n3,0.5,0.5\n' >"$tmp/w_many.csv"
+expect_error export_weights_many "--weights: $tmp/w_many.csv weights 4 members, but the run '$tmp/run1' has 3" export --run "$tmp/run1" --role ego --weights "$tmp/w_many.csv" --out "$tmp/x.pt"
+expect_error export_weights_and_iteration "--iteration excludes --weights" export --run "$tmp/run1" --role ego --weights "$tmp/w_many.csv" --iteration 1 --out "$tmp/x.pt"
+expect_error eval_weights_sum "the ego weights sum to 0.900000" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=$tmp/w_sum.csv" --opp "$tmp/run1:avg"
+expect_error eval_weights_empty "expected avg, avg=K, br=K, brs=I-J or weights=FILE" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=" --opp "$tmp/run1:avg"
+[ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export --weights wrote x.pt"; fail=1; }
 for c in export eval br meta-game; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
 done

@@ -32,6 +32,16 @@ done
   --no-plots --out "$tmp/run3" >/dev/null 2>"$tmp/fsp3.log" || { cat "$tmp/fsp3.log"; exit 1; }
 "$bin" --threads 1 meta-game --run "$tmp/run3" --iteration 1 --weights-out "$tmp/w3.csv" \
   >"$tmp/w3.txt" 2>&1 || { cat "$tmp/w3.txt"; exit 1; }
+# the same mixture as a selection: eval RUN:weights=FILE plays what RUN:avg plays, and
+# export --weights writes it
+for sel in avg weights="$tmp/w1.csv"; do
+  "$bin" --threads 1 eval --scenario "$scenario" --init 1 --ego "$tmp/run:$sel" --opp "$tmp/run:avg" \
+    --episodes 32 --out "$tmp/eval_${sel%%=*}.json" >/dev/null 2>"$tmp/eval.log" ||
+    { cat "$tmp/eval.log"; exit 1; }
+done
+"$bin" --threads 1 export --run "$tmp/run" --role ego --weights "$tmp/w1.csv" --out "$tmp/ego_w.pt" \
+  >"$tmp/export.txt" 2>&1 || { cat "$tmp/export.txt"; exit 1; }
+grep -q "the mixture of $tmp/w1.csv" "$tmp/export.txt" || { echo "FAIL export --weights: $(cat "$tmp/export.txt")"; exit 1; }
 for w in own w1; do
   flags=()
   [ $w = w1 ] && flags=(--weights "$tmp/w1.csv")
@@ -86,6 +96,9 @@ if not (m1 and m4) or abs(float(m1.group(1)) - float(m4.group(1))) > 1e-6:
 for col in (1, 2):
     if abs(sum(float(r[col]) for r in w4) - 1) > 1e-9 or min(float(r[col]) for r in w4) < 0:
         print(f"FAIL --central 4: column {col} is not a distribution"); ok = False
+ea, ew = (json.load(open(f"{tmp}/eval_{s}.json")) for s in ("avg", "weights"))
+if ea["opp"][0]["rho_mean"] != ew["opp"][0]["rho_mean"] or "the mixture of" not in ew["ego"]["description"]:
+    print(f"FAIL eval RUN:weights=: {ew['opp'][0]['rho_mean']} ({ew['ego']['description']}) against RUN:avg {ea['opp'][0]['rho_mean']}"); ok = False
 history3 = json.load(open(f"{tmp}/run3/state.json"))["history"]
 w3 = list(csv.reader(open(f"{tmp}/w3.csv")))[1:]
 m3 = re.search(r"restricted Nash \(mean of 3 equilibria\): value (-?[0-9.]+)", open(f"{tmp}/w3.txt").read())
