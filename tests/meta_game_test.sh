@@ -92,10 +92,10 @@ m1 = re.search(r"restricted Nash: value (-?[0-9.]+)", open(f"{tmp}/w1.txt").read
 m4 = re.search(r"restricted Nash \(mean of 4 equilibria\): value (-?[0-9.]+)", open(f"{tmp}/w4.txt").read())
 w4 = list(csv.reader(open(f"{tmp}/w4.csv")))[1:]
 if not (m1 and m4) or abs(float(m1.group(1)) - float(m4.group(1))) > 1e-6:
-    print("FAIL --central 4: not the value of the vertex"); ok = False
+    print("FAIL --nash-equilibria 4: not the value of the vertex"); ok = False
 for col in (1, 2):
     if abs(sum(float(r[col]) for r in w4) - 1) > 1e-9 or min(float(r[col]) for r in w4) < 0:
-        print(f"FAIL --central 4: column {col} is not a distribution"); ok = False
+        print(f"FAIL --nash-equilibria 4: column {col} is not a distribution"); ok = False
 ea, ew = (json.load(open(f"{tmp}/eval_{s}.json")) for s in ("avg", "weights"))
 if ea["opp"][0]["rho_mean"] != ew["opp"][0]["rho_mean"] or "the mixture of" not in ew["ego"]["description"]:
     print(f"FAIL eval RUN:weights=: {ew['opp'][0]['rho_mean']} ({ew['ego']['description']}) against RUN:avg {ea['opp'][0]['rho_mean']}"); ok = False
