@@ -5,7 +5,10 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <cmath>
 #include <nlohmann/json.hpp>
+#include <numeric>
+#include <sstream>
 
 #include "stlgame/error.h"
 #include "stlgame/io/files.h"
