@@ -666,6 +666,10 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--opponent-samples", c.opponent_samples,
                   "sample N opponent components per epoch (0: all, exact)")
       ->capture_default_str();
+  cmd->add_option("--select-every", c.select_every,
+                  "with --opponent-samples: judge the restarts on the exact expectation "
+                  "every N epochs (and the last)")
+      ->capture_default_str();
   cmd->add_option("--hidden", c.hidden, "LSTM hidden size")->capture_default_str();
   cmd->add_option("--dtype", c.dtype, "float32 | float64")->capture_default_str();
   cmd->add_option("--parallel-brs", c.parallel_brs, "train the two BRs on two threads (true|false)")

@@ -47,6 +47,7 @@ void visit(Self& c, Visitor&& v) {
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
+  v("select_every", c.select_every);
   v("hidden", c.hidden);
   v("dtype", c.dtype);
   v("parallel_brs", c.parallel_brs);
@@ -144,6 +145,7 @@ void FspConfig::validate() const {
     throw UserError("--temperature must be > 0");
   }
   if (opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+  if (select_every < 1) throw UserError("--select-every must be >= 1");
   if (hidden < 1) throw UserError("--hidden must be >= 1");
   if (dtype != "float32" && dtype != "float64") {
     throw UserError("--dtype must be float32 or float64, got '" + dtype + "'");
@@ -190,8 +192,13 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
     const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
                           key == "warm_start_from" || key == "warm_start_members" ||
-                          key == "keep_restarts";
+                          key == "keep_restarts" || key == "select_every";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
+    if (key == "select_every" && opponent_samples == 0) {
+      throw UserError(
+          "--select-every applies with --opponent-samples only: with the exact expectation "
+          "every epoch is judged");
+    }
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");
     }

@@ -33,6 +33,7 @@ struct FspConfig {
   std::string train_semantics = "lse";
   double temperature = 10.0;
   int64_t opponent_samples = 0;
+  int select_every = 10;  // with opponent_samples: epochs between exact judgements
   int64_t hidden = 32;
   std::string dtype = "float32";
   bool parallel_brs = true;

@@ -32,6 +32,7 @@ trainers::GradientBrOptions gradient_options(const FspConfig& c) {
   br.warm_start = c.warm_start;
   br.train_semantics = {stl::parse_semantics(c.train_semantics), c.temperature};
   br.opponent_samples = c.opponent_samples;
+  br.select_every = c.select_every;
   br.hidden = c.hidden;
   br.dtype = scalar_type(c);
   return br;

@@ -76,6 +76,8 @@ expect_error fsp_keep_uniform "--keep-restarts 2 needs --averaging nash: the 'un
 expect_error fsp_keep_many "--keep-restarts must be in [1, --restarts] (2), got 3" fsp --scenario "$configs/vehicles.yaml" --averaging nash --restarts 2 --keep-restarts 3 --out "$tmp/run_keep"
 expect_error fsp_equilibria_uniform "--nash-equilibria 4 needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-equilibria 4 --out "$tmp/run_keep"
 expect_error fsp_equilibria_zero "--nash-equilibria must be >= 1" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 0 --out "$tmp/run_keep"
+expect_error fsp_select_exact "--select-every applies with --opponent-samples only" fsp --scenario "$configs/vehicles.yaml" --select-every 5 --out "$tmp/run_keep"
+expect_error fsp_select_zero "--select-every must be >= 1" fsp --scenario "$configs/vehicles.yaml" --opponent-samples 4 --select-every 0 --out "$tmp/run_keep"
 expect_error fsp_keep_ppo "--keep-restarts applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --averaging nash --keep-restarts 2 --out "$tmp/run_keep"
 expect_error fsp_warm_members_many "--warm-start-members must be in [1, --restarts] (4), got 5" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from best --warm-start-members 5 --out "$tmp/run_warm"
 expect_error fsp_averaging "unknown averaging rule 'mean'" fsp --scenario "$configs/vehicles.yaml" --averaging mean --out "$tmp/run_avg"

@@ -576,6 +576,38 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   EXPECT_NEAR(trainers::expected_robustness(s, 1, ego, opp, torch::kFloat), br.value, 1e-5);
 }
 
+// With --opponent-samples the gradient comes from one draw per restart, but the restarts
+// are judged on the exact expectation, every select_every epochs and at the last: the
+// value is the returned policy's exact E[rho], not the best of many one-sample means.
+TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(3);
+  const policies::MixturePolicy opp = random_pair(gen, 0.3);
+  trainers::GradientBrOptions options;
+  options.epochs = 20;
+  options.restarts = 2;
+  options.opponent_samples = 1;
+  options.select_every = 4;
+  const trainers::BestResponse br =
+      trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
+  ASSERT_EQ(br.curve.size(), 21u);
+  EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 20) << br.best_epoch;
+  for (int e = 1; e < 21; ++e) {
+    if (e % 4 != 0 && e != 20) EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
+  }
+  ASSERT_EQ(br.ranked.size(), 2u);
+  for (const auto& ranked : br.ranked) {
+    EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
+                ranked.value, 1e-5)
+        << "restart " << ranked.restart;
+  }
+  EXPECT_EQ(br.value, br.ranked[0].value);
+  // 20 training epochs of 2 rows (2 restarts x 1 sample) and 6 judgements (epochs 0, 4,
+  // ..., 20) of 4 rows (2 restarts x 2 components), 49 joint steps each.
+  EXPECT_EQ(br.simulated_steps, (20 * 2 + 6 * 4) * 49);
+}
+
 // The opponent's BR minimises rho: its value is E[-rho] of the returned policy against the
 // ego mixture, with the players in their own rollout slots.
 TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {

@@ -73,6 +73,9 @@ struct GradientBrOptions {
   // Training semantics; reporting and selection always use hard robustness.
   stl::RobustnessOptions train_semantics{stl::Semantics::kLse, 10.0};
   int64_t opponent_samples = 0;  // 0: every mixture component once (exact expectation)
+  // With opponent_samples: the restarts are judged on the exact expectation every N
+  // epochs (and the last); the best epoch is the best judged one.
+  int select_every = 10;
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;
 };

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 
 #include "stlgame/error.h"
 #include "trainers/best_response.h"
@@ -53,64 +54,86 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   torch::optim::Adam adam(trainee.parameters(), torch::optim::AdamOptions(options_.lr));
   const policies::LstmStack frozen = opponent.stack.to(options);  // requires_grad off
 
-  // Row r * per_restart + j: restart r (a block) against opponent component j (a tile),
-  // or against the j-th sample drawn this epoch.
-  at::Tensor opp_index;  // [B], sampled mode only
-  at::Tensor row_weight = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble)
-                              .to(options)
-                              .repeat({restarts});
+  BestResponse out;
+  // Both players step at once; the trainee takes the role's slot.
+  auto play = [&](int64_t rows, const PlayerBatch& other, const stl::RobustnessOptions& sem) {
+    const PlayerBatch own{&trainee, at::Tensor()};  // restart r: a contiguous block of rows
+    const RolloutResult r = req.role == Role::kEgo
+                                ? rollout(scenario, req.init, rows, own, other, sem, options)
+                                : rollout(scenario, req.init, rows, other, own, sem, options);
+    out.simulated_steps += r.simulated_steps;
+    return r;
+  };
+  // Exact expectation: row r * K + j plays component j (a tiled layout, dense GEMMs),
+  // weighted by its FP weight.
+  const PlayerBatch every_component{&frozen, at::Tensor(), true};
+  const at::Tensor exact_weight = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble)
+                                      .to(options)
+                                      .repeat({restarts});
   const at::Tensor opp_weights_cpu =
       at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
-  if (sampled) row_weight = at::full({batch}, 1.0 / per_restart, options);
+  const at::Tensor row_weight =
+      sampled ? at::full({batch}, 1.0 / per_restart, options) : exact_weight;
+  const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
+  const bool train_hard = options_.train_semantics.semantics == stl::Semantics::kHard;
+  // sign * E[hard rho] of each restart, from rows laid out [restarts, per restart].
+  auto restart_values = [&](const at::Tensor& rho_hard, const at::Tensor& weight) {
+    return (rho_hard.detach() * weight * sign)
+        .view({restarts, -1})
+        .sum(1)
+        .to(at::kDouble)
+        .contiguous();
+  };
 
   std::vector<double> best(restarts, -std::numeric_limits<double>::infinity());
   std::vector<int> best_epoch(restarts, 0);
   std::vector<policies::LstmStack> best_params(restarts);
-  BestResponse out;
-  const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
-  const bool train_hard = options_.train_semantics.semantics == stl::Semantics::kHard;
 
-  // Epoch `epochs` only evaluates, so the parameters after the last step are judged too.
-  for (int epoch = 0; epoch <= options_.epochs; ++epoch) {
-    if (sampled) {
-      opp_index = at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen);
+  // Epoch `epochs` only judges, so the parameters after the last step are judged too.
+  for (int epoch = 0;; ++epoch) {
+    const bool last = epoch == options_.epochs;
+    // Sampled opponents train on this epoch's draw, but the restarts are judged on the
+    // exact expectation (every select_every epochs and the last): the best of many noisy
+    // sample means would be an optimistic pick.
+    const bool judged = !sampled || last || epoch % options_.select_every == 0;
+    std::optional<RolloutResult> r;
+    if (!last || !sampled) {
+      r = sampled
+              ? play(batch,
+                     {&frozen, at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen)},
+                     options_.train_semantics)
+              : play(batch, every_component, options_.train_semantics);
     }
-    // Restart r plays the contiguous rows [r * per_restart, (r + 1) * per_restart): one
-    // batched GEMM over the blocks.
-    const PlayerBatch trainee_batch{&trainee, at::Tensor()};
-    // Exact expectation: row r * K + j plays component j, a tiled layout (dense GEMMs).
-    const PlayerBatch opp_batch =
-        sampled ? PlayerBatch{&frozen, opp_index} : PlayerBatch{&frozen, at::Tensor(), true};
-    const RolloutResult r = req.role == Role::kEgo
-                                ? rollout(scenario, req.init, batch, trainee_batch, opp_batch,
-                                          options_.train_semantics, options)
-                                : rollout(scenario, req.init, batch, opp_batch, trainee_batch,
-                                          options_.train_semantics, options);
-    out.simulated_steps += r.simulated_steps;
-    const at::Tensor rho_hard =
-        train_hard ? r.robustness.rho.detach() : spec_robustness(scenario, r, hard).rho.detach();
-    const at::Tensor value =
-        (rho_hard * row_weight * sign).view({restarts, per_restart}).sum(1).to(at::kDouble);
-    const auto* v = value.contiguous().data_ptr<double>();
-    double epoch_best = -std::numeric_limits<double>::infinity();
-    for (int64_t i = 0; i < restarts; ++i) {
-      if (!std::isfinite(v[i])) {
-        throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite " +
-                        "robustness at epoch " + std::to_string(epoch) +
-                        "; lower --lr or --temperature");
+    if (judged) {
+      at::Tensor value;
+      if (sampled) {
+        at::NoGradGuard no_grad;  // judging only
+        value = restart_values(play(restarts * components, every_component, hard).robustness.rho,
+                               exact_weight);
+      } else {
+        value = restart_values(
+            train_hard ? r->robustness.rho : spec_robustness(scenario, *r, hard).rho, exact_weight);
       }
-      if (v[i] > best[i]) {
-        best[i] = v[i];
-        best_epoch[i] = epoch;
-        best_params[i] = trainee.slice(i, 1).clone();
+      const auto* v = value.data_ptr<double>();
+      for (int64_t i = 0; i < restarts; ++i) {
+        if (!std::isfinite(v[i])) {
+          throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite " +
+                          "robustness at epoch " + std::to_string(epoch) +
+                          "; lower --lr or --temperature");
+        }
+        if (v[i] > best[i]) {
+          best[i] = v[i];
+          best_epoch[i] = epoch;
+          best_params[i] = trainee.slice(i, 1).clone();
+        }
       }
-      epoch_best = std::max(epoch_best, best[i]);
     }
+    const double epoch_best = *std::max_element(best.begin(), best.end());
     out.curve.push_back(epoch_best);
     if (req.progress) req.progress({req.role, epoch, options_.epochs, epoch_best});
-    if (epoch == options_.epochs) break;
+    if (last) break;
 
-    const at::Tensor loss = -(r.robustness.rho * row_weight).sum() * sign;
+    const at::Tensor loss = -(r->robustness.rho * row_weight).sum() * sign;
     if (!std::isfinite(loss.item<double>())) {
       throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite loss at " +
                       "epoch " + std::to_string(epoch) + "; lower --lr or --temperature");
