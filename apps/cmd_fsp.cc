@@ -407,8 +407,9 @@ struct ExploitArgs {
   int epochs = 400;
   uint64_t seed = 12345;
   bool from_population = false;
-  int population_members = 1;  // with --from-population: seeded restarts, best members first
-  std::string weights;         // a mixture file (meta-game --weights-out) instead of the run's
+  int population_members = 1;    // with --from-population: seeded restarts, best members first
+  int64_t opponent_samples = 0;  // 0: the exact expectation, whatever the run trained with
+  std::string weights;           // a mixture file (meta-game --weights-out) instead of the run's
   std::string out;
 };
 
@@ -425,6 +426,7 @@ void run_exploit(const ExploitArgs& args) {
   if (args.population_members > 1 && !args.from_population) {
     throw UserError("--population-members needs --from-population");
   }
+  if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
   const std::string out =
       args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   check_writable(out, "--out");  // before the BRs train, not after
@@ -445,6 +447,7 @@ void run_exploit(const ExploitArgs& args) {
   trainers::GradientBrOptions br = gradient_options(config);
   br.restarts = args.restarts;
   br.epochs = args.epochs;
+  br.opponent_samples = args.opponent_samples;
   // Fresh BRs from scratch; --from-population adds --population-members restarts (the
   // first ones) that start from the best population members against the other's average.
   const int seeded = args.from_population ? args.population_members : 0;
@@ -478,6 +481,7 @@ void run_exploit(const ExploitArgs& args) {
   j["best_restart_ego"] = problem.last_best_response(Role::kEgo).best_restart;
   j["best_restart_opp"] = problem.last_best_response(Role::kOpp).best_restart;
   j["epochs"] = br.epochs;
+  j["opponent_samples"] = br.opponent_samples;
   j["seed"] = args.seed;
   // the run's own estimate, of its own averages only
   const bool logged = k < done && args.weights.empty();
@@ -584,6 +588,10 @@ void register_exploit_command(CLI::App& app) {
   cmd->add_option("--population-members", args->population_members,
                   "with --from-population: that many seeded restarts, from the best members "
                   "down")
+      ->capture_default_str();
+  cmd->add_option("--opponent-samples", args->opponent_samples,
+                  "sample N of the other's components per epoch, judged on the exact "
+                  "expectation (0: every component, whatever the run trained with)")
       ->capture_default_str();
   cmd->add_option("--weights", args->weights,
                   "check these mixtures of the iteration's populations instead of the run's "

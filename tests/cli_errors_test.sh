@@ -122,6 +122,7 @@ expect_error export_br_negative "--br" export --run "$tmp/run1" --role ego --br 
 expect_error export_iteration_negative "--iteration" export --run "$tmp/run1" --role ego --iteration -1 --out "$tmp/x.pt"
 expect_error exploit_iteration_negative "--iteration" exploit --run "$tmp/run1" --iteration -7
 expect_error exploit_out "cannot write into folder" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --out "$tmp/none/e.json"
+expect_error exploit_samples "--opponent-samples must be >= 0" exploit --run "$tmp/run1" --opponent-samples -2
 # --resume --iterations can only extend a run; the finished run and its files stay as they were.
 cp "$tmp/run1/state.json" "$tmp/state_before.json"
 expect_error fsp_resume_shrink "--iterations 1 is below the run's 2" fsp --resume "$tmp/run1" --iterations 1
