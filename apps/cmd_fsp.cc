@@ -555,6 +555,16 @@ void run_meta_game(const MetaGameArgs& args) {
       "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
       equilibria == 1 ? "" : (" (mean of " + std::to_string(s.equilibria) + " equilibria)").c_str(),
       s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
+  // What mixing buys: a single member's guarantee, and the equilibrium mixture against a
+  // member told which member it meets (a closed-loop BR can learn that in an episode).
+  const trainers::MixingValues m = trainers::mixing_values(a, n, n, s.row, s.col);
+  std::printf(
+      "pure members: the best ego member (slot %zu) guarantees %.6f, the best opp member "
+      "(slot %zu) %.6f\n"
+      "against an informed member: the ego's mixture %.6f (value - this: %.6f), the opp's "
+      "%.6f (this - value: %.6f)\n",
+      m.row_pure_index, m.row_pure, m.col_pure_index, m.col_pure, m.row_vs_informed,
+      s.value - m.row_vs_informed, m.col_vs_informed, m.col_vs_informed - s.value);
   if (!args.weights_out.empty()) {
     std::string w = "slot,ego,opp\n";
     char line[96];

@@ -150,6 +150,33 @@ TEST(ZeroSumSolver, KnownEquilibria) {
   EXPECT_NEAR(wide.value, 17.0 / 7, 1e-12);
 }
 
+// Matching pennies plus a cautious third row (worst case -0.5): the equilibrium mixes rows
+// 0 and 1 (value 0), yet the best single row is row 2, and an opponent told which row is
+// played takes each of rows 0 and 1 to -1. By hand: row minima -1, -1, -0.5; column
+// maxima 1, 1.
+TEST(ZeroSumSolver, MixingValuesAreThePureAndInformedPayoffs) {
+  const std::vector<double> a = {1, -1, -1, 1, 0.2, -0.5};
+  const ZeroSumSolution s = solve_zero_sum(a, 3, 2);
+  expect_strategy(s.row, {0.5, 0.5, 0});
+  expect_strategy(s.col, {0.5, 0.5});
+  EXPECT_NEAR(s.value, 0.0, 1e-12);
+  const MixingValues m = mixing_values(a, 3, 2, s.row, s.col);
+  EXPECT_DOUBLE_EQ(m.row_pure, -0.5);
+  EXPECT_EQ(m.row_pure_index, 2u);
+  EXPECT_DOUBLE_EQ(m.col_pure, 1.0);
+  EXPECT_EQ(m.col_pure_index, 0u);  // both columns reach 1; the lower index
+  EXPECT_NEAR(m.row_vs_informed, -1.0, 1e-12);
+  EXPECT_NEAR(m.col_vs_informed, 1.0, 1e-12);
+  // The ordering every game obeys: informed <= pure <= value, and mirrored.
+  EXPECT_LE(m.row_vs_informed, m.row_pure);
+  EXPECT_LE(m.row_pure, s.value);
+  EXPECT_GE(m.col_vs_informed, m.col_pure);
+  EXPECT_GE(m.col_pure, s.value);
+  // The informed values weight the given mixtures: all on row 2 gives its minimum.
+  EXPECT_DOUBLE_EQ(mixing_values(a, 3, 2, {0, 0, 1}, s.col).row_vs_informed, -0.5);
+  EXPECT_THROW(mixing_values(a, 3, 2, {1, 0}, s.col), std::exception);
+}
+
 TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
   // Constant game: every profile is an equilibrium; the value is the constant.
   ZeroSumSolution flat = solve_zero_sum({0.7, 0.7, 0.7, 0.7, 0.7, 0.7}, 2, 3);

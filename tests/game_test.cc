@@ -594,7 +594,9 @@ TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
   ASSERT_EQ(br.curve.size(), 21u);
   EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 20) << br.best_epoch;
   for (int e = 1; e < 21; ++e) {
-    if (e % 4 != 0 && e != 20) EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
+    if (e % 4 != 0 && e != 20) {
+      EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
+    }
   }
   ASSERT_EQ(br.ranked.size(), 2u);
   for (const auto& ranked : br.ranked) {

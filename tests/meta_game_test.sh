@@ -96,6 +96,22 @@ if not (m1 and m4) or abs(float(m1.group(1)) - float(m4.group(1))) > 1e-6:
 for col in (1, 2):
     if abs(sum(float(r[col]) for r in w4) - 1) > 1e-9 or min(float(r[col]) for r in w4) < 0:
         print(f"FAIL --nash-equilibria 4: column {col} is not a distribution"); ok = False
+# the mixing lines of iteration 3, recomputed from its game and its equilibrium (w1.csv)
+game = [[float(x) for x in r[1:]] for r in list(csv.reader(open(f"{tmp}/run/meta_game_3.csv")))[1:]]
+row_w, col_w = [float(r[1]) for r in w1[1:]], [float(r[2]) for r in w1[1:]]
+row_min = [min(r) for r in game]
+col_max = [max(r[j] for r in game) for j in range(len(game))]
+want = (row_min.index(max(row_min)), max(row_min), col_max.index(min(col_max)), min(col_max),
+        sum(w * v for w, v in zip(row_w, row_min)), sum(w * v for w, v in zip(col_w, col_max)))
+out3 = open(f"{tmp}/out3.txt").read()
+mp = re.search(r"best ego member \(slot (\d+)\) guarantees (-?[0-9.]+), the best opp member \(slot (\d+)\) (-?[0-9.]+)", out3)
+mi = re.search(r"informed member: the ego's mixture (-?[0-9.]+) .*, the opp's (-?[0-9.]+) ", out3)
+if not (mp and mi):
+    print(f"FAIL mixing lines missing: {out3!r}"); ok = False
+else:
+    got = (int(mp.group(1)), float(mp.group(2)), int(mp.group(3)), float(mp.group(4)), float(mi.group(1)), float(mi.group(2)))
+    if got[0] != want[0] or got[2] != want[2] or any(abs(g - w) > 2e-6 for g, w in zip(got[1:], want[1:]) if isinstance(g, float)):
+        print(f"FAIL mixing values {got}, recomputed {want}"); ok = False
 ea, ew = (json.load(open(f"{tmp}/eval_{s}.json")) for s in ("avg", "weights"))
 if ea["opp"][0]["rho_mean"] != ew["opp"][0]["rho_mean"] or "the mixture of" not in ew["ego"]["description"]:
     print(f"FAIL eval RUN:weights=: {ew['opp'][0]['rho_mean']} ({ew['ego']['description']}) against RUN:avg {ea['opp'][0]['rho_mean']}"); ok = False

@@ -285,4 +285,23 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
   return s;
 }
 
+MixingValues mixing_values(const std::vector<double>& a, size_t rows, size_t cols,
+                           const std::vector<double>& row, const std::vector<double>& col) {
+  const RowMajorMap payoff = checked_payoff(a, rows, cols);
+  STLGAME_CHECK(row.size() == rows && col.size() == cols, "one weight per strategy");
+  const Eigen::VectorXd row_worst = payoff.rowwise().minCoeff();              // [rows]
+  const Eigen::VectorXd col_worst = payoff.colwise().maxCoeff().transpose();  // [cols]
+  MixingValues m;
+  Eigen::Index best = 0;
+  m.row_pure = row_worst.maxCoeff(&best);
+  m.row_pure_index = static_cast<size_t>(best);
+  m.col_pure = col_worst.minCoeff(&best);
+  m.col_pure_index = static_cast<size_t>(best);
+  m.row_vs_informed =
+      Eigen::Map<const Eigen::VectorXd>(row.data(), row_worst.size()).dot(row_worst);
+  m.col_vs_informed =
+      Eigen::Map<const Eigen::VectorXd>(col.data(), col_worst.size()).dot(col_worst);
+  return m;
+}
+
 }  // namespace stlgame::trainers

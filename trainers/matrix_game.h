@@ -38,4 +38,22 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
 ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
                                        int vertices, uint64_t seed);
 
+// What mixing is worth in a game A (row-major, rows x cols) with mixtures (row, col):
+// the pure security values, and each mixture against an informed opponent, one told
+// which strategy it plays. A closed-loop opponent that observes the ego's state can learn
+// this during an episode, so the gap between the value and `row_vs_informed` bounds how
+// much of the ego's mixture rests on concealment (within A's strategies).
+struct MixingValues {
+  double row_pure = 0;        // max_i min_j A_ij: the best single row, against any column
+  size_t row_pure_index = 0;  // that row (the lowest among ties)
+  double col_pure = 0;        // min_j max_i A_ij: the best single column, against any row
+  size_t col_pure_index = 0;  // that column
+  double row_vs_informed =
+      0;  // sum_i row_i min_j A_ij: row's mixture, each row met by its best column
+  double col_vs_informed =
+      0;  // sum_j col_j max_i A_ij: col's mixture, each column met by its best row
+};
+MixingValues mixing_values(const std::vector<double>& a, size_t rows, size_t cols,
+                           const std::vector<double>& row, const std::vector<double>& col);
+
 }  // namespace stlgame::trainers
