@@ -49,6 +49,9 @@ for w in own w1; do
     --out "$tmp/exploit_$w.json" >/dev/null 2>"$tmp/exploit_$w.log" ||
     { cat "$tmp/exploit_$w.log"; exit 1; }
 done
+# benchmarks/informed_br.sh: one opp BR against the ego's final average, one per member
+STLGAME=$bin "$(dirname "$0")/../benchmarks/informed_br.sh" "$tmp/run" opp --epochs 2 --restarts 1 \
+  >"$tmp/informed.txt" 2>"$tmp/informed.log" || { cat "$tmp/informed.log"; exit 1; }
 /usr/bin/python3 - "$tmp" <<'PY' || fail=1
 import csv, json, re, sys
 tmp = sys.argv[1]
@@ -112,6 +115,15 @@ else:
     got = (int(mp.group(1)), float(mp.group(2)), int(mp.group(3)), float(mp.group(4)), float(mi.group(1)), float(mi.group(2)))
     if got[0] != want[0] or got[2] != want[2] or any(abs(g - w) > 2e-6 for g, w in zip(got[1:], want[1:]) if isinstance(g, float)):
         print(f"FAIL mixing values {got}, recomputed {want}"); ok = False
+informed = list(csv.DictReader(open(f"{tmp}/run/informed_br_opp.csv")))
+support = [(str(i), w) for i, w in enumerate(state["ego_weights"]) if w > 0]
+if informed[0]["slot"] != "avg" or [(r["slot"], float(r["weight"])) for r in informed[1:]] != support:
+    print(f"FAIL informed_br.sh: rows {[(r['slot'], r['weight']) for r in informed]}, ego support {support}"); ok = False
+mi = re.search(r"opp BR against the mixture: -rho (-?[0-9.]+); told the member \(weighted over (\d+)\): -rho (-?[0-9.]+); informed advantage (-?[0-9.]+)", open(f"{tmp}/informed.txt").read())
+if not mi or int(mi.group(2)) != len(support) or abs(float(mi.group(1)) - float(informed[0]["br_utility"])) > 1e-4:
+    print(f"FAIL informed_br.sh summary: {open(f'{tmp}/informed.txt').read()!r}"); ok = False
+elif abs(float(mi.group(4)) - (float(mi.group(3)) - float(mi.group(1)))) > 2e-4:
+    print("FAIL informed_br.sh: the advantage is not informed - mixture utility"); ok = False
 ea, ew = (json.load(open(f"{tmp}/eval_{s}.json")) for s in ("avg", "weights"))
 if ea["opp"][0]["rho_mean"] != ew["opp"][0]["rho_mean"] or "the mixture of" not in ew["ego"]["description"]:
     print(f"FAIL eval RUN:weights=: {ew['opp'][0]['rho_mean']} ({ew['ego']['description']}) against RUN:avg {ea['opp'][0]['rho_mean']}"); ok = False

@@ -45,6 +45,12 @@ expect_help table1_experiment "Usage: benchmarks/table1_experiment.sh" \
 expect_help br_defaults_study "Usage: benchmarks/br_defaults_study.sh" \
   "$src/benchmarks/br_defaults_study.sh" --help
 
+expect_help informed_br "Usage: benchmarks/informed_br.sh" "$src/benchmarks/informed_br.sh" --help
+expect_error informed_br_role "ROLE must be ego or opp, got 'both'" \
+  "$src/benchmarks/informed_br.sh" "$tmp" both
+expect_error informed_br_run "is not a started run (no state.json)" \
+  "$src/benchmarks/informed_br.sh" "$tmp" ego
+
 # Python scripts: argparse help, and input checked before anything is written.
 for s in benchmarks/plot_exploitability.py benchmarks/exploitability_table.py \
          benchmarks/compare_at_steps.py benchmarks/table1.py scripts/plot_run.py \
