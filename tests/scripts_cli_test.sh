@@ -96,6 +96,15 @@ if ! "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/big" "$tmp/stale" > "$tmp
    ! grep -qF "reaches it at iteration 0; mean E over iterations 0..0: 2.000" "$tmp/out"; then
   echo "FAIL compare_at_steps:"; cat "$tmp/out"; fail=1
 fi
+# --budget: a run judged at a given budget (15 steps: iteration 1, mean of 1.0 and 0.5)
+if ! "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale" --budget 15 > "$tmp/out" 2>&1 ||
+   ! grep -qF "reaches it at iteration 1; mean E over iterations 0..1: 0.750" "$tmp/out"; then
+  echo "FAIL compare_at_steps --budget:"; cat "$tmp/out"; fail=1
+fi
+expect_error compare_at_steps_both "give RUN_B or --budget STEPS, not both or neither" \
+  "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale" "$tmp/big" --budget 15
+expect_error compare_at_steps_neither "give RUN_B or --budget STEPS, not both or neither" \
+  "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale"
 expect_error table1_game "invalid choice: 'chess'" \
   "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
 expect_error table1_missing "nash_seen.json does not exist" \
