@@ -67,11 +67,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   // Exact expectation: row r * K + j plays component j (a tiled layout, dense GEMMs),
   // weighted by its FP weight.
   const PlayerBatch every_component{&frozen, at::Tensor(), true};
-  const at::Tensor exact_weight = at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble)
-                                      .to(options)
-                                      .repeat({restarts});
   const at::Tensor opp_weights_cpu =
       at::tensor(at::ArrayRef<double>(opponent.weights), at::kDouble);
+  const at::Tensor exact_weight = opp_weights_cpu.to(options).repeat({restarts});
   const at::Tensor row_weight =
       sampled ? at::full({batch}, 1.0 / per_restart, options) : exact_weight;
   const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
