@@ -1,29 +1,37 @@
 // The zero-sum LP solver of the 'nash' averaging rule (trainers/matrix_game.h): its solve
-// time on restricted-game-like matrices as the populations grow, and how it fares on
-// games with many near-duplicate strategies, where the optimal basis itself is
-// ill-conditioned.
+// time on restricted-game-like matrices as the populations grow, on the whole game and on
+// growing subgames (LpScope), and how it fares on games with many near-duplicate
+// strategies, where the optimal basis itself is ill-conditioned.
 //
-//   build/benchmarks/matrix_game_benchmark [--stress-only]
+//   build/benchmarks/matrix_game_benchmark [--stress-only | --games CSV...]
 //
 // Timing: square games of n = 100, 200, 400, 800 float32 payoffs in [-1.8, 0.6] (the hard
 // robustness range of the vehicles game), a tenth of them saturated at -1.8 and an eighth
-// of the rows and columns exact duplicates of others, as runs make them; one solve each,
-// seconds reported. Stress: 10 games of 150-250 strategies a side where half the rows and
-// columns are copies of others plus U(-1e-7, 1e-7), clamped to [-0.5, 0.5], float32;
-// for each, certified or refused, and the certificate's gap.
+// of the rows and columns exact duplicates of others, as runs make them; one solve each
+// with each scope, seconds reported. Such random games play about half their strategies,
+// far more than the restricted games of runs do. Stress: 10 games of 150-250 strategies a
+// side where half the rows and columns are copies of others plus U(-1e-7, 1e-7), clamped
+// to [-0.5, 0.5], float32; for each, certified or refused, and the certificate's gap.
+// --games: restricted games of runs (`stlgame meta-game` CSVs), each solved for one
+// equilibrium and for the mean of 8 (`--nash-equilibria 8`) with each scope.
 #include <Eigen/Dense>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "trainers/matrix_game.h"
 
 namespace {
 
+using stlgame::trainers::LpScope;
 using stlgame::trainers::solve_zero_sum;
+using stlgame::trainers::solve_zero_sum_central;
 using stlgame::trainers::ZeroSumSolution;
 
 std::vector<double> as_float32_row_major(const Eigen::MatrixXd& a) {
@@ -43,23 +51,76 @@ double gap(const std::vector<double>& v, Eigen::Index m, Eigen::Index n, const Z
   return (a * y).maxCoeff() - (x.transpose() * a).minCoeff();
 }
 
+long support(const std::vector<double>& w) {
+  long count = 0;
+  for (double x : w) count += x > 0;
+  return count;
+}
+
+// Times one solve of the game (`vertices` equilibria averaged) with each scope and prints
+// a row: seconds with the whole game and with subgames, both values, both supports.
+void time_both(const char* label, const std::vector<double>& v, size_t m, size_t n, int vertices) {
+  ZeroSumSolution s[2];
+  double seconds[2];
+  const LpScope scopes[2] = {LpScope::kWholeGame, LpScope::kSubgames};
+  for (int i = 0; i < 2; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    s[i] = vertices == 1 ? solve_zero_sum(v, m, n, scopes[i])
+                         : solve_zero_sum_central(v, m, n, vertices, 1, scopes[i]);
+    seconds[i] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  std::printf("%-28s %9zux%-5zu %3d %9.3f %9.3f %10.6f %10.6f %6ld/%-6ld %6ld/%-6ld\n", label, m, n,
+              vertices, seconds[0], seconds[1], s[0].value, s[1].value, support(s[0].row),
+              support(s[0].col), support(s[1].row), support(s[1].col));
+}
+
+void print_header() {
+  std::printf("%-28s %15s %3s %9s %9s %10s %10s %13s %13s\n", "game", "size", "eq", "whole s",
+              "sub s", "value", "value sub", "support", "support sub");
+}
+
 void timing() {
-  std::printf("solve time, restricted-game-like n x n (float32, saturated and duplicated)\n");
-  std::printf("%6s %10s %10s %8s\n", "n", "seconds", "value", "support");
+  std::printf("restricted-game-like n x n (float32, saturated and duplicated)\n");
+  print_header();
   std::srand(7);
   for (const Eigen::Index n : {100, 200, 400, 800}) {
     Eigen::MatrixXd a = (Eigen::MatrixXd::Random(n, n).array() * 1.2 - 0.6).matrix();
     for (Eigen::Index k = 0; k < n * n / 10; ++k) a(std::rand() % n, std::rand() % n) = -1.8;
     for (Eigen::Index d = 0; d < n / 8; ++d) a.row(std::rand() % n) = a.row(std::rand() % n).eval();
     for (Eigen::Index d = 0; d < n / 8; ++d) a.col(std::rand() % n) = a.col(std::rand() % n).eval();
-    const std::vector<double> v = as_float32_row_major(a);
-    const auto start = std::chrono::steady_clock::now();
-    const ZeroSumSolution s = solve_zero_sum(v, static_cast<size_t>(n), static_cast<size_t>(n));
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    long support = 0;
-    for (double w : s.row) support += w > 0;
-    std::printf("%6td %10.3f %10.6f %8ld\n", n, seconds, s.value, support);
+    const std::string label = "random " + std::to_string(n);
+    time_both(label.c_str(), as_float32_row_major(a), static_cast<size_t>(n),
+              static_cast<size_t>(n), 1);
+  }
+}
+
+// A `stlgame meta-game` CSV: a header 'ego_slot,0,1,...', then one row per ego member, its
+// slot first. Entries are float32 values; the game is row-major.
+std::vector<double> read_meta_game(const std::string& path, size_t& m, size_t& n) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  std::string line, cell;
+  std::getline(in, line);
+  std::vector<double> a;
+  for (m = 0; std::getline(in, line); ++m) {
+    std::stringstream row(line);
+    std::getline(row, cell, ',');
+    while (std::getline(row, cell, ',')) a.push_back(static_cast<double>(std::stof(cell)));
+  }
+  n = m == 0 ? 0 : a.size() / m;
+  if (m == 0 || a.size() != m * n) throw std::runtime_error(path + ": not a rectangular game");
+  return a;
+}
+
+void games(int count, char** paths) {
+  std::printf("restricted games of runs\n");
+  print_header();
+  for (int i = 0; i < count; ++i) {
+    size_t m = 0, n = 0;
+    const std::vector<double> a = read_meta_game(paths[i], m, n);
+    std::string label = paths[i];
+    if (label.size() > 28) label = "..." + label.substr(label.size() - 25);
+    for (const int vertices : {1, 8}) time_both(label.c_str(), a, m, n, vertices);
   }
 }
 
@@ -80,15 +141,20 @@ void stress() {
     }
     a = a.cwiseMax(-0.5).cwiseMin(0.5);
     const std::vector<double> v = as_float32_row_major(a);
-    try {
-      const ZeroSumSolution s = solve_zero_sum(v, static_cast<size_t>(m), static_cast<size_t>(n));
-      std::printf("game %d, %d x %d: certified, gap %.2g\n", trial, m, n, gap(v, m, n, s));
-    } catch (const std::logic_error& e) {
-      ++refused;
-      std::printf("game %d, %d x %d: refused: %s\n", trial, m, n, e.what());
+    for (const LpScope scope : {LpScope::kWholeGame, LpScope::kSubgames}) {
+      const char* name = scope == LpScope::kWholeGame ? "whole game" : "subgames";
+      try {
+        const ZeroSumSolution s =
+            solve_zero_sum(v, static_cast<size_t>(m), static_cast<size_t>(n), scope);
+        std::printf("game %d, %d x %d, %s: certified, gap %.2g\n", trial, m, n, name,
+                    gap(v, m, n, s));
+      } catch (const std::logic_error& e) {
+        ++refused;
+        std::printf("game %d, %d x %d, %s: refused: %s\n", trial, m, n, name, e.what());
+      }
     }
   }
-  std::printf("refused %d of 10\n", refused);
+  std::printf("refused %d of 20 solves\n", refused);
 }
 
 }  // namespace
@@ -96,17 +162,29 @@ void stress() {
 int main(int argc, char** argv) {
   if (argc > 1 && (std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0)) {
     std::printf(
-        "usage: matrix_game_benchmark [--stress-only]\n"
-        "  times the zero-sum LP solver on n x n restricted-game-like matrices\n"
-        "  (n = 100..800) and runs the near-duplicate stress games\n");
+        "usage: matrix_game_benchmark [--stress-only | --games CSV...]\n"
+        "  times the zero-sum LP solver, on the whole game and on growing subgames, on\n"
+        "  n x n restricted-game-like matrices (n = 100..800) and runs the near-duplicate\n"
+        "  stress games; --games times it on restricted games of runs instead\n"
+        "  (`stlgame meta-game` CSVs), for 1 and 8 equilibria\n");
     return 0;
   }
-  const bool stress_only = argc > 1 && std::strcmp(argv[1], "--stress-only") == 0;
-  if (argc > 1 && !stress_only) {
-    std::fprintf(stderr, "error: unknown argument '%s' (see --help)\n", argv[1]);
-    return 2;
+  try {
+    if (argc > 1 && std::strcmp(argv[1], "--games") == 0) {
+      if (argc < 3) throw std::runtime_error("--games needs at least one CSV file");
+      games(argc - 2, argv + 2);
+      return 0;
+    }
+    const bool stress_only = argc > 1 && std::strcmp(argv[1], "--stress-only") == 0;
+    if (argc > 1 && !stress_only) {
+      std::fprintf(stderr, "error: unknown argument '%s' (see --help)\n", argv[1]);
+      return 2;
+    }
+    if (!stress_only) timing();
+    stress();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
   }
-  if (!stress_only) timing();
-  stress();
   return 0;
 }

@@ -239,19 +239,39 @@ std::vector<double> read_game(const std::string& name, size_t& m, size_t& n) {
 
 class RestrictedGameFromARun : public ::testing::TestWithParam<std::string> {};
 
+// The smallest positive weight of a mixture (1 if none is positive).
+double smallest_weight(const std::vector<double>& w) {
+  double smallest = 1;
+  for (double x : w) {
+    if (x > 0) smallest = std::min(smallest, x);
+  }
+  return smallest;
+}
+
 TEST_P(RestrictedGameFromARun, GivesACertifiedEquilibrium) {
   size_t m = 0, n = 0;
   const std::vector<double> a = read_game(GetParam(), m, n);
   ASSERT_GT(m * n, 0u);
-  const ZeroSumSolution s = solve_zero_sum(a, m, n);
   const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>
       payoff(a.data(), static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(n));
-  const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), static_cast<Eigen::Index>(m)),
-      y(s.col.data(), static_cast<Eigen::Index>(n));
-  const double gap = (payoff * y).maxCoeff() - (x.transpose() * payoff).minCoeff();
-  EXPECT_GE(gap, -1e-12);
-  EXPECT_LT(gap, 1e-10);
-  EXPECT_NEAR(s.value, x.dot(payoff * y), 1e-12);
+  double values[2];
+  for (const LpScope scope : {LpScope::kSubgames, LpScope::kWholeGame}) {
+    SCOPED_TRACE(scope == LpScope::kSubgames ? "subgames" : "whole game");
+    const ZeroSumSolution s = solve_zero_sum(a, m, n, scope);
+    const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), static_cast<Eigen::Index>(m)),
+        y(s.col.data(), static_cast<Eigen::Index>(n));
+    const double gap = (payoff * y).maxCoeff() - (x.transpose() * payoff).minCoeff();
+    EXPECT_GE(gap, -1e-12);
+    EXPECT_LT(gap, 1e-10);
+    EXPECT_NEAR(s.value, x.dot(payoff * y), 1e-12);
+    // Members the equilibrium does not play have weight 0, not the LP's round-off (the
+    // tableau gives their duals as 1e-17 or so; the weights of these games that are played
+    // are above 1e-6).
+    EXPECT_GT(smallest_weight(s.row), 1e-9);
+    EXPECT_GT(smallest_weight(s.col), 1e-9);
+    values[scope == LpScope::kSubgames ? 0 : 1] = s.value;
+  }
+  EXPECT_NEAR(values[0], values[1], 1e-10);  // the value is unique
 }
 
 INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
@@ -263,19 +283,24 @@ INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
 TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {
   // RPS with rock duplicated: the equilibria give the two rocks any split of 1/3. A vertex
   // gives it all to one; the mean of 8 equilibria of shuffled copies splits it.
+  // With subgames, the copies start from the strategies tied against the first vertex, so
+  // the rock the vertex leaves out is in every copy's subgame.
   Eigen::MatrixXd dup(4, 3);
   dup << 0, -1, 1, 0, -1, 1, 1, 0, -1, -1, 1, 0;
-  const ZeroSumSolution vertex = solve_zero_sum(row_major(dup), 4, 3);
-  EXPECT_NEAR(std::min(vertex.row[0], vertex.row[1]), 0.0, 1e-12);
-  const ZeroSumSolution c = solve_zero_sum_central(row_major(dup), 4, 3, 8, 1);
-  EXPECT_NEAR(c.row[0] + c.row[1], 1.0 / 3, 1e-12);
-  EXPECT_GT(std::min(c.row[0], c.row[1]), 1.0 / 30);
-  expect_strategy({c.row[2], c.row[3]}, {1.0 / 3, 1.0 / 3});
-  expect_strategy(c.col, {1.0 / 3, 1.0 / 3, 1.0 / 3});
-  EXPECT_NEAR(c.value, 0.0, 1e-12);
-  // One vertex: the LP's own.
-  const ZeroSumSolution one = solve_zero_sum_central(row_major(dup), 4, 3, 1, 1);
-  EXPECT_EQ(one.row, vertex.row);
+  for (const LpScope scope : {LpScope::kSubgames, LpScope::kWholeGame}) {
+    SCOPED_TRACE(scope == LpScope::kSubgames ? "subgames" : "whole game");
+    const ZeroSumSolution vertex = solve_zero_sum(row_major(dup), 4, 3, scope);
+    EXPECT_NEAR(std::min(vertex.row[0], vertex.row[1]), 0.0, 1e-12);
+    const ZeroSumSolution c = solve_zero_sum_central(row_major(dup), 4, 3, 8, 1, scope);
+    EXPECT_NEAR(c.row[0] + c.row[1], 1.0 / 3, 1e-12);
+    EXPECT_GT(std::min(c.row[0], c.row[1]), 1.0 / 30);
+    expect_strategy({c.row[2], c.row[3]}, {1.0 / 3, 1.0 / 3});
+    expect_strategy(c.col, {1.0 / 3, 1.0 / 3, 1.0 / 3});
+    EXPECT_NEAR(c.value, 0.0, 1e-12);
+    // One vertex: the LP's own.
+    const ZeroSumSolution one = solve_zero_sum_central(row_major(dup), 4, 3, 1, 1, scope);
+    EXPECT_EQ(one.row, vertex.row);
+  }
   // A run's 393 x 393 game: the mean of 4 equilibria has the game's value and plays more
   // of the tied members than the vertex.
   size_t m = 0, n = 0;
@@ -302,6 +327,9 @@ TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
     const ZeroSumSolution s = solve_zero_sum(row_major(a), m, n);
     const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), m), y(s.col.data(), n);
     EXPECT_LT((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), 1e-10) << "trial " << trial;
+    // The whole game's LP finds the same value (it may pick another vertex).
+    EXPECT_NEAR(solve_zero_sum(row_major(a), m, n, LpScope::kWholeGame).value, s.value, 1e-10)
+        << "trial " << trial;
   }
 }
 

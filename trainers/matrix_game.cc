@@ -30,6 +30,12 @@ constexpr int kRefreshEvery = 32;   // pivots between reinversions
 // but is round-off in the true one made a singular one (a 393 x 393 vehicles game,
 // tests/data/restricted_game_vehicles_393.csv).
 constexpr double kMinRcond = 1e-14;
+// Weights of an LP solution below this are round-off (mixture()); the smallest real weight
+// of a run's restricted-game equilibrium seen so far is 1e-5.
+constexpr double kRoundOffWeight = 1e-12;
+// The fewest outside strategies a side that one step of subgame_vertex may add (when that
+// many improve); a step adds up to the subgame's size, so a side at most doubles.
+constexpr size_t kSubgameBatch = 4;
 
 // The simplex tableau of  max 1^T v  s.t.  B v + s = 1,  v, s >= 0,  with the basis kept
 // beside it so the tableau can be recomputed from the original data (reinversion).
@@ -171,6 +177,16 @@ ZeroSumSolution certified(const RowMajorMap& payoff, const Eigen::VectorXd& row,
   return s;
 }
 
+// A mixed strategy from an LP solution (>= 0, not all 0): normalised, with the entries
+// below kRoundOffWeight set to 0 (and normalised again). The duals of strategies that are
+// not played come out of the tableau as round-off, 1e-17 or so, rather than 0, and a
+// mixture that kept them would make its users play (roll out) members of no weight.
+Eigen::VectorXd mixture(Eigen::VectorXd w) {
+  w /= w.sum();
+  w = (w.array() < kRoundOffWeight).select(0.0, w);
+  return w / w.sum();
+}
+
 // The LP's optimal vertex (row, col), normalised, not yet certified.
 std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff) {
   const double lo = payoff.minCoeff();
@@ -229,8 +245,97 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff)
     last_enter = enter;
   }
   STLGAME_CHECK(t.objective() > 0, "the LP optimum is positive");
-  Eigen::VectorXd col = t.primal(), row = t.dual();
-  return {row / row.sum(), col / col.sum()};
+  return {mixture(t.dual()), mixture(t.primal())};
+}
+
+// Rows and columns of a game, ascending.
+struct Strategies {
+  std::vector<Eigen::Index> rows, cols;
+};
+
+// The LP's vertex found on a growing subgame (the double oracle, within the matrix): the LP
+// of the rows and columns taken so far, then the outside rows that beat its column mixture
+// and the outside columns that beat its row mixture, the most improving first, up to the
+// subgame's size (at least kSubgameBatch) a side, until no outside strategy gains. The
+// subgame starts from `start`, or when that is empty from the best pure row and column. An
+// equilibrium of a subgame that no outside strategy beats is one of the whole game, and a
+// vertex of the subgame's polytope, padded with zeros, is one of the whole game's.
+// Restricted games of FSP runs play a small fraction of their members, so the subgames stay
+// far smaller than the game. Should round-off in a subgame leave a gap that no outside
+// strategy explains, the whole game is solved instead.
+std::pair<Eigen::VectorXd, Eigen::VectorXd> subgame_vertex(const RowMajorMap& payoff,
+                                                           Strategies start = {}) {
+  const Eigen::Index m = payoff.rows(), n = payoff.cols();
+  const double tol = 1e-9 * payoff_range(payoff);  // the certificate's tolerance
+  Strategies taken = std::move(start);
+  if (taken.rows.empty() || taken.cols.empty()) {
+    taken = {{0}, {0}};
+    payoff.rowwise().minCoeff().maxCoeff(&taken.rows[0]);
+    payoff.colwise().maxCoeff().minCoeff(&taken.cols[0]);
+  }
+  std::vector<bool> row_in(static_cast<size_t>(m), false), col_in(static_cast<size_t>(n), false);
+  for (const Eigen::Index i : taken.rows) row_in[static_cast<size_t>(i)] = true;
+  for (const Eigen::Index j : taken.cols) col_in[static_cast<size_t>(j)] = true;
+  // The outside strategies whose payoff against the other's mixture beats the subgame's
+  // value by more than a quarter of the tolerance (sign: +1 rows, -1 columns), best first.
+  const auto improving = [&](const Eigen::VectorXd& payoffs, const std::vector<bool>& in,
+                             double value, double sign, size_t batch) {
+    std::vector<Eigen::Index> out;
+    for (Eigen::Index i = 0; i < payoffs.size(); ++i) {
+      if (!in[static_cast<size_t>(i)] && sign * (payoffs(i) - value) > 0.25 * tol) out.push_back(i);
+    }
+    std::stable_sort(out.begin(), out.end(), [&](Eigen::Index a, Eigen::Index b) {
+      return sign * payoffs(a) > sign * payoffs(b);
+    });
+    if (out.size() > batch) out.resize(batch);
+    return out;
+  };
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> sub;
+  Eigen::VectorXd x(m), y(n);
+  for (;;) {
+    sub = payoff(taken.rows, taken.cols);
+    const RowMajorMap subgame(sub.data(), sub.rows(), sub.cols());
+    const auto [r, c] = lp_vertex(subgame);
+    x.setZero();
+    y.setZero();
+    for (size_t i = 0; i < taken.rows.size(); ++i)
+      x(taken.rows[i]) = r(static_cast<Eigen::Index>(i));
+    for (size_t j = 0; j < taken.cols.size(); ++j)
+      y(taken.cols[j]) = c(static_cast<Eigen::Index>(j));
+    const Eigen::VectorXd row_payoffs = payoff * y;              // each row against y
+    const Eigen::VectorXd col_payoffs = payoff.transpose() * x;  // each column against x
+    if (row_payoffs.maxCoeff() - col_payoffs.minCoeff() <= 0.5 * tol) return {x, y};
+    const double value = r.dot(subgame * c);
+    const size_t batch = std::max(kSubgameBatch, std::max(taken.rows.size(), taken.cols.size()));
+    const auto more_rows = improving(row_payoffs, row_in, value, 1.0, batch);
+    const auto more_cols = improving(col_payoffs, col_in, value, -1.0, batch);
+    if (more_rows.empty() && more_cols.empty()) return lp_vertex(payoff);
+    for (const Eigen::Index i : more_rows) row_in[static_cast<size_t>(i)] = true;
+    for (const Eigen::Index j : more_cols) col_in[static_cast<size_t>(j)] = true;
+    taken.rows.insert(taken.rows.end(), more_rows.begin(), more_rows.end());
+    taken.cols.insert(taken.cols.end(), more_cols.begin(), more_cols.end());
+    // The subgame keeps the game's order, so its LP breaks ties as the whole game's would
+    // (a shuffled copy's order reaches another vertex).
+    std::sort(taken.rows.begin(), taken.rows.end());
+    std::sort(taken.cols.begin(), taken.cols.end());
+  }
+}
+
+// The strategies that tie with the value against an equilibrium (row, col), within the
+// certificate's tolerance: every equilibrium of the game plays only these (in a zero-sum
+// game each equilibrium strategy is a best response to every equilibrium of the other).
+Strategies tied(const RowMajorMap& payoff, const Eigen::VectorXd& row, const Eigen::VectorXd& col) {
+  const double tol = 1e-9 * payoff_range(payoff);
+  const double value = row.dot(payoff * col);
+  const Eigen::VectorXd row_payoffs = payoff * col, col_payoffs = payoff.transpose() * row;
+  Strategies s;
+  for (Eigen::Index i = 0; i < row_payoffs.size(); ++i) {
+    if (row_payoffs(i) >= value - tol) s.rows.push_back(i);
+  }
+  for (Eigen::Index j = 0; j < col_payoffs.size(); ++j) {
+    if (col_payoffs(j) <= value + tol) s.cols.push_back(j);
+  }
+  return s;
 }
 
 RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t cols) {
@@ -243,18 +348,24 @@ RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t col
 
 }  // namespace
 
-ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols) {
+ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
+                               LpScope scope) {
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  const auto [row, col] = lp_vertex(payoff);
+  const auto [row, col] = scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
   return certified(payoff, row, col);
 }
 
 ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
-                                       int vertices, uint64_t seed) {
+                                       int vertices, uint64_t seed, LpScope scope) {
   STLGAME_CHECK(vertices >= 1, "at least one vertex");
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  auto [row, col] = lp_vertex(payoff);
+  auto [row, col] = scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
   certified(payoff, row, col);  // the game's own vertex must pass, as in solve_zero_sum
+  // With subgames, each shuffled copy starts from the strategies that tie against this
+  // vertex: every equilibrium plays within them, and the copy's LP then picks among them in
+  // its own order, as the whole game's LP would.
+  const Strategies ties = tied(payoff, row, col);
+  std::vector<Eigen::Index> row_at(rows), col_at(cols);  // a strategy's place in the copy
   int found = 1;
   std::mt19937_64 rng(seed);
   std::vector<Eigen::Index> pr(rows), pc(cols);
@@ -270,7 +381,22 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
       for (size_t j = 0; j < cols; ++j) shuffled(i, j) = payoff(pr[i], pc[j]);
     }
     const RowMajorMap copy(shuffled.data(), shuffled.rows(), shuffled.cols());
-    const auto [r, c] = lp_vertex(copy);
+    std::pair<Eigen::VectorXd, Eigen::VectorXd> copy_vertex;
+    if (scope == LpScope::kSubgames) {
+      for (size_t i = 0; i < rows; ++i)
+        row_at[static_cast<size_t>(pr[i])] = static_cast<Eigen::Index>(i);
+      for (size_t j = 0; j < cols; ++j)
+        col_at[static_cast<size_t>(pc[j])] = static_cast<Eigen::Index>(j);
+      Strategies start;
+      for (const Eigen::Index i : ties.rows) start.rows.push_back(row_at[static_cast<size_t>(i)]);
+      for (const Eigen::Index j : ties.cols) start.cols.push_back(col_at[static_cast<size_t>(j)]);
+      std::sort(start.rows.begin(), start.rows.end());
+      std::sort(start.cols.begin(), start.cols.end());
+      copy_vertex = subgame_vertex(copy, std::move(start));
+    } else {
+      copy_vertex = lp_vertex(copy);
+    }
+    const auto& [r, c] = copy_vertex;
     for (size_t i = 0; i < rows; ++i) x(pr[i]) = r(static_cast<Eigen::Index>(i));
     for (size_t j = 0; j < cols; ++j) y(pc[j]) = c(static_cast<Eigen::Index>(j));
     // A copy whose vertex misses the certificate (games of near-duplicate strategies can,

@@ -16,6 +16,13 @@ struct ZeroSumSolution {
   int equilibria = 1;       // how many equilibria were averaged (solve_zero_sum_central)
 };
 
+// Where the LP is solved: on growing subgames of the game (the double oracle within the
+// matrix: the LP of some rows and columns, grown by the outside strategies that beat its
+// solution until none does), or on the whole game at once. Both are exact; restricted
+// games of FSP runs play few of their members, where subgames are much faster
+// (docs/benchmarks.md). On a degenerate game the two may return different vertices.
+enum class LpScope { kSubgames, kWholeGame };
+
 // A Nash equilibrium of the zero-sum game where the row player maximises row^T A col,
 // A row-major with `rows` x `cols` finite entries. Solved exactly as a linear program
 // (dense simplex with the most-negative reduced cost entering and the lexicographic
@@ -23,7 +30,8 @@ struct ZeroSumSolution {
 // round-off does not build up); the result is
 // checked to be an equilibrium to 1e-9 of A's range. Among several equilibria it returns
 // a vertex of the polytope.
-ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols);
+ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
+                               LpScope scope = LpScope::kSubgames);
 
 // A central equilibrium: the mean of up to `vertices` equilibria, solve_zero_sum's own and
 // those of copies of the game with rows and columns in random orders
@@ -36,7 +44,8 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
 // more exploitable than the vertices are on average (exploitability is convex in the
 // mixture).
 ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
-                                       int vertices, uint64_t seed);
+                                       int vertices, uint64_t seed,
+                                       LpScope scope = LpScope::kSubgames);
 
 // What mixing is worth in a game A (row-major, rows x cols) with mixtures (row, col):
 // the pure security values, and each mixture against an informed opponent, one told
