@@ -72,6 +72,7 @@ void time_both(const char* label, const std::vector<double>& v, size_t m, size_t
   std::printf("%-28s %9zux%-5zu %3d %9.3f %9.3f %10.6f %10.6f %6ld/%-6ld %6ld/%-6ld\n", label, m, n,
               vertices, seconds[0], seconds[1], s[0].value, s[1].value, support(s[0].row),
               support(s[0].col), support(s[1].row), support(s[1].col));
+  std::fflush(stdout);
 }
 
 void print_header() {

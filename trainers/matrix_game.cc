@@ -261,8 +261,10 @@ struct Strategies {
 // equilibrium of a subgame that no outside strategy beats is one of the whole game, and a
 // vertex of the subgame's polytope, padded with zeros, is one of the whole game's.
 // Restricted games of FSP runs play a small fraction of their members, so the subgames stay
-// far smaller than the game. Should round-off in a subgame leave a gap that no outside
-// strategy explains, the whole game is solved instead.
+// far smaller than the game. The whole game is solved instead once a side of the subgame
+// would pass half of the game's (random games play about half their strategies, and
+// there the many steps of large subgames cost more than one LP of the whole game), and
+// should round-off in a subgame leave a gap that no outside strategy explains.
 std::pair<Eigen::VectorXd, Eigen::VectorXd> subgame_vertex(const RowMajorMap& payoff,
                                                            Strategies start = {}) {
   const Eigen::Index m = payoff.rows(), n = payoff.cols();
@@ -310,6 +312,12 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> subgame_vertex(const RowMajorMap& pa
     const auto more_rows = improving(row_payoffs, row_in, value, 1.0, batch);
     const auto more_cols = improving(col_payoffs, col_in, value, -1.0, batch);
     if (more_rows.empty() && more_cols.empty()) return lp_vertex(payoff);
+    // A game whose equilibrium plays much of it gains nothing from subgames: each step
+    // solves a subgame from scratch, and near the end steps add few strategies each.
+    if (2 * (taken.rows.size() + more_rows.size()) > static_cast<size_t>(m) ||
+        2 * (taken.cols.size() + more_cols.size()) > static_cast<size_t>(n)) {
+      return lp_vertex(payoff);
+    }
     for (const Eigen::Index i : more_rows) row_in[static_cast<size_t>(i)] = true;
     for (const Eigen::Index j : more_cols) col_in[static_cast<size_t>(j)] = true;
     taken.rows.insert(taken.rows.end(), more_rows.begin(), more_rows.end());
