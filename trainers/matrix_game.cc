@@ -156,9 +156,11 @@ double certificate_gap(const RowMajorMap& payoff, const Eigen::VectorXd& row,
                        const Eigen::VectorXd& col) {
   return (payoff * col).maxCoeff() - (row.transpose() * payoff).minCoeff();
 }
+// The certificate's tolerance: 1e-9 of the payoff range (at least 1).
+double certificate_tolerance(const RowMajorMap& payoff) { return 1e-9 * payoff_range(payoff); }
 bool is_equilibrium(const RowMajorMap& payoff, const Eigen::VectorXd& row,
                     const Eigen::VectorXd& col) {
-  return certificate_gap(payoff, row, col) <= 1e-9 * payoff_range(payoff);
+  return certificate_gap(payoff, row, col) <= certificate_tolerance(payoff);
 }
 
 // The certificate of an equilibrium (row, col) of `payoff`: no pure deviation gains more
@@ -268,7 +270,7 @@ struct Strategies {
 std::pair<Eigen::VectorXd, Eigen::VectorXd> subgame_vertex(const RowMajorMap& payoff,
                                                            Strategies start = {}) {
   const Eigen::Index m = payoff.rows(), n = payoff.cols();
-  const double tol = 1e-9 * payoff_range(payoff);  // the certificate's tolerance
+  const double tol = certificate_tolerance(payoff);
   Strategies taken = std::move(start);
   if (taken.rows.empty() || taken.cols.empty()) {
     taken = {{0}, {0}};
@@ -333,7 +335,7 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> subgame_vertex(const RowMajorMap& pa
 // certificate's tolerance: every equilibrium of the game plays only these (in a zero-sum
 // game each equilibrium strategy is a best response to every equilibrium of the other).
 Strategies tied(const RowMajorMap& payoff, const Eigen::VectorXd& row, const Eigen::VectorXd& col) {
-  const double tol = 1e-9 * payoff_range(payoff);
+  const double tol = certificate_tolerance(payoff);
   const double value = row.dot(payoff * col);
   const Eigen::VectorXd row_payoffs = payoff * col, col_payoffs = payoff.transpose() * row;
   Strategies s;
@@ -344,6 +346,11 @@ Strategies tied(const RowMajorMap& payoff, const Eigen::VectorXd& row, const Eig
     if (col_payoffs(j) <= value + tol) s.cols.push_back(j);
   }
   return s;
+}
+
+// The LP's vertex of `payoff`, found where `scope` says.
+std::pair<Eigen::VectorXd, Eigen::VectorXd> vertex(const RowMajorMap& payoff, LpScope scope) {
+  return scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
 }
 
 RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t cols) {
@@ -359,7 +366,7 @@ RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t col
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
                                LpScope scope) {
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  const auto [row, col] = scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
+  const auto [row, col] = vertex(payoff, scope);
   return certified(payoff, row, col);
 }
 
@@ -367,7 +374,7 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
                                        int vertices, uint64_t seed, LpScope scope) {
   STLGAME_CHECK(vertices >= 1, "at least one vertex");
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  auto [row, col] = scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
+  auto [row, col] = vertex(payoff, scope);
   certified(payoff, row, col);  // the game's own vertex must pass, as in solve_zero_sum
   // With subgames, each shuffled copy starts from the strategies that tie against this
   // vertex: every equilibrium plays within them, and the copy's LP then picks among them in
