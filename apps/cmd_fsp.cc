@@ -40,6 +40,7 @@
 #include "apps/run_folder.h"
 #include "envs/scenario.h"
 #include "stlgame/error.h"
+#include "stlgame/io/csv.h"
 #include "stlgame/io/files.h"
 #include "stlgame/threads.h"
 #include "trainers/best_response.h"
@@ -528,21 +529,12 @@ void run_meta_game(const MetaGameArgs& args) {
   std::fprintf(stderr, "[meta-game] %zu x %zu rollouts of %s, iteration %d\n", n, n, dir.c_str(),
                k);
   const std::vector<double> a = problem.payoff_matrix();
-  std::string csv = "ego_slot";
-  for (size_t j = 0; j < n; ++j) csv += "," + std::to_string(j);
-  csv += "\n";
   // The shortest form that round-trips the run's dtype: the payoffs of a float32 run are
   // floats, and read back as floats they are its exact payoffs.
-  const int digits = scalar_type(config) == at::kFloat ? 9 : 17;
-  char value[32];
-  for (size_t i = 0; i < n; ++i) {
-    csv += std::to_string(i);
-    for (size_t j = 0; j < n; ++j) {
-      std::snprintf(value, sizeof value, ",%.*g", digits, a[i * n + j]);
-      csv += value;
-    }
-    csv += "\n";
-  }
+  const io::PayoffPrecision precision = scalar_type(config) == at::kFloat
+                                            ? io::PayoffPrecision::kFloat32
+                                            : io::PayoffPrecision::kFloat64;
+  const std::string csv = io::format_payoff_csv(a, n, n, precision);
   io::write_file_atomic(out, csv);
   std::printf(
       "written: %s (%zu x %zu: the ego's hard robustness, ego slot i against opp slot "

@@ -19,12 +19,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "stlgame/io/csv.h"
 #include "trainers/matrix_game.h"
 
 namespace {
@@ -95,30 +94,14 @@ void timing() {
   }
 }
 
-// A `stlgame meta-game` CSV: a header 'ego_slot,0,1,...', then one row per ego member, its
-// slot first. Entries are float32 values; the game is row-major.
-std::vector<double> read_meta_game(const std::string& path, size_t& m, size_t& n) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot read " + path);
-  std::string line, cell;
-  std::getline(in, line);
-  std::vector<double> a;
-  for (m = 0; std::getline(in, line); ++m) {
-    std::stringstream row(line);
-    std::getline(row, cell, ',');
-    while (std::getline(row, cell, ',')) a.push_back(static_cast<double>(std::stof(cell)));
-  }
-  n = m == 0 ? 0 : a.size() / m;
-  if (m == 0 || a.size() != m * n) throw std::runtime_error(path + ": not a rectangular game");
-  return a;
-}
-
 void games(int count, char** paths) {
   std::printf("restricted games of runs\n");
   print_header();
   for (int i = 0; i < count; ++i) {
-    size_t m = 0, n = 0;
-    const std::vector<double> a = read_meta_game(paths[i], m, n);
+    const stlgame::io::PayoffTable game =
+        stlgame::io::read_payoff_csv(paths[i], stlgame::io::PayoffPrecision::kFloat32);
+    const std::vector<double>& a = game.values;
+    const size_t m = game.rows, n = game.cols;
     std::string label = paths[i];
     if (label.size() > 28) label = "..." + label.substr(label.size() - 25);
     for (const int vertices : {1, 8}) time_both(label.c_str(), a, m, n, vertices);

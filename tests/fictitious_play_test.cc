@@ -8,11 +8,11 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "stlgame/io/csv.h"
 #include "tests/test_config.h"
 #include "trainers/matrix_game.h"
 
@@ -212,28 +212,19 @@ TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
 // "m n" and the row-major entries (.txt), or a meta-game CSV (.csv, whose float32 values
 // read back exactly as floats).
 std::vector<double> read_game(const std::string& name, size_t& m, size_t& n) {
-  std::ifstream in(std::string(STLGAME_TEST_DATA_DIR) + "/" + name);
+  const std::string path = std::string(STLGAME_TEST_DATA_DIR) + "/" + name;
+  if (name.size() >= 4 && name.substr(name.size() - 4) == ".csv") {
+    const io::PayoffTable t = io::read_payoff_csv(path, io::PayoffPrecision::kFloat32);
+    m = t.rows;
+    n = t.cols;
+    return t.values;
+  }
+  std::ifstream in(path);
   EXPECT_TRUE(in.good()) << name;
-  std::vector<double> a;
-  if (name.size() < 4 || name.substr(name.size() - 4) != ".csv") {
-    in >> m >> n;
-    a.resize(m * n);
-    for (double& v : a) in >> v;
-    EXPECT_TRUE(in) << name;
-    return a;
-  }
-  std::string line, cell;
-  std::getline(in, line);  // ego_slot,0,1,...
-  m = 0;
-  while (std::getline(in, line)) {
-    std::stringstream row(line);
-    std::getline(row, cell, ',');  // the ego slot
-    EXPECT_EQ(cell, std::to_string(m)) << name;
-    while (std::getline(row, cell, ',')) a.push_back(static_cast<double>(std::stof(cell)));
-    ++m;
-  }
-  n = m == 0 ? 0 : a.size() / m;
-  EXPECT_EQ(a.size(), m * n) << name;
+  in >> m >> n;
+  std::vector<double> a(m * n);
+  for (double& v : a) in >> v;
+  EXPECT_TRUE(in) << name;
   return a;
 }
 

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 #include "stlgame/error.h"
 #include "stlgame/io/files.h"
@@ -116,6 +117,87 @@ TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
 
 TraceTable read_trace_csv(const std::string& path) {
   return parse_trace_csv(read_text_file(path), path);
+}
+
+std::string format_payoff_csv(const std::vector<double>& a, size_t rows, size_t cols,
+                              PayoffPrecision precision) {
+  if (a.size() != rows * cols) throw std::invalid_argument("format_payoff_csv: size mismatch");
+  std::string csv = "ego_slot";
+  for (size_t j = 0; j < cols; ++j) csv += "," + std::to_string(j);
+  csv += "\n";
+  const int digits = precision == PayoffPrecision::kFloat32 ? 9 : 17;
+  char value[32];
+  for (size_t i = 0; i < rows; ++i) {
+    csv += std::to_string(i);
+    for (size_t j = 0; j < cols; ++j) {
+      std::snprintf(value, sizeof value, ",%.*g", digits, a[i * cols + j]);
+      csv += value;
+    }
+    csv += "\n";
+  }
+  return csv;
+}
+
+PayoffTable parse_payoff_csv(const std::string& text, const std::string& source,
+                             PayoffPrecision precision) {
+  std::istringstream in(text);
+  std::string line;
+  size_t line_no = 0;
+  PayoffTable table;
+  bool header_seen = false;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    const std::vector<std::string> fields = split(line);
+    const std::string where = source + ":" + std::to_string(line_no) + ": ";
+    if (!header_seen) {
+      bool header = fields.size() >= 2 && fields[0] == "ego_slot";
+      for (size_t j = 1; header && j < fields.size(); ++j) {
+        header = fields[j] == std::to_string(j - 1);
+      }
+      if (!header) {
+        throw UserError(where + "the header is not 'ego_slot,0,1,...' (a payoff matrix of " +
+                        "stlgame meta-game): '" + shown(line) + "'");
+      }
+      table.cols = fields.size() - 1;
+      header_seen = true;
+      continue;
+    }
+    if (fields.size() != table.cols + 1) {
+      throw UserError(where + "row has " + std::to_string(fields.size()) +
+                      " fields, the header has " + std::to_string(table.cols + 1));
+    }
+    if (fields[0] != std::to_string(table.rows)) {
+      throw UserError(where + "ego slot '" + shown(fields[0]) + "' is not the row's index " +
+                      std::to_string(table.rows));
+    }
+    for (size_t j = 1; j < fields.size(); ++j) {
+      const std::string& f = fields[j];
+      char* end = nullptr;
+      errno = 0;
+      const double v = precision == PayoffPrecision::kFloat32
+                           ? static_cast<double>(std::strtof(f.c_str(), &end))
+                           : std::strtod(f.c_str(), &end);
+      const std::string value = "value '" + shown(f) + "' of column " + std::to_string(j - 1);
+      if (f.empty() || end != f.c_str() + f.size())
+        throw UserError(where + value + " is not a number");
+      if (!std::isfinite(v)) throw UserError(where + value + " is not finite");
+      if (errno == ERANGE) {
+        throw UserError(where + value + " is out of the " +
+                        (precision == PayoffPrecision::kFloat32 ? "float32" : "float64") +
+                        " range");
+      }
+      table.values.push_back(v);
+    }
+    ++table.rows;
+  }
+  if (!header_seen) throw UserError(source + ": the file is empty (no header row)");
+  if (table.rows == 0) throw UserError(source + ": the payoff matrix has no rows");
+  return table;
+}
+
+PayoffTable read_payoff_csv(const std::string& path, PayoffPrecision precision) {
+  return parse_payoff_csv(read_text_file(path), path, precision);
 }
 
 }  // namespace stlgame::io
