@@ -57,20 +57,32 @@ long support(const std::vector<double>& w) {
 }
 
 // Times one solve of the game (`vertices` equilibria averaged) with each scope and prints
-// a row: seconds with the whole game and with subgames, both values, both supports.
+// a row: seconds with the whole game and with subgames, both values, both supports. A
+// scope whose solution misses the certificate (near-duplicate games, docs/fsp.md) shows
+// "refused" in its cells, and the refusal follows the row.
 void time_both(const char* label, const std::vector<double>& v, size_t m, size_t n, int vertices) {
-  ZeroSumSolution s[2];
-  double seconds[2];
   const LpScope scopes[2] = {LpScope::kWholeGame, LpScope::kSubgames};
+  char seconds[2][48], value[2][48], supports[2][48];
+  std::string refusals;
   for (int i = 0; i < 2; ++i) {
     const auto start = std::chrono::steady_clock::now();
-    s[i] = vertices == 1 ? solve_zero_sum(v, m, n, scopes[i])
-                         : solve_zero_sum_central(v, m, n, vertices, 1, scopes[i]);
-    seconds[i] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    try {
+      const ZeroSumSolution s = vertices == 1
+                                    ? solve_zero_sum(v, m, n, scopes[i])
+                                    : solve_zero_sum_central(v, m, n, vertices, 1, scopes[i]);
+      std::snprintf(
+          seconds[i], sizeof seconds[i], "%.3f",
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      std::snprintf(value[i], sizeof value[i], "%.6f", s.value);
+      std::snprintf(supports[i], sizeof supports[i], "%ld/%ld", support(s.row), support(s.col));
+    } catch (const std::logic_error& e) {
+      for (char* cell : {seconds[i], value[i], supports[i]}) std::snprintf(cell, 48, "refused");
+      refusals += std::string("  ") + (i == 0 ? "whole game" : "subgames") + ": " + e.what() + "\n";
+    }
   }
-  std::printf("%-28s %9zux%-5zu %3d %9.3f %9.3f %10.6f %10.6f %6ld/%-6ld %6ld/%-6ld\n", label, m, n,
-              vertices, seconds[0], seconds[1], s[0].value, s[1].value, support(s[0].row),
-              support(s[0].col), support(s[1].row), support(s[1].col));
+  std::printf("%-28s %9zux%-5zu %3d %9s %9s %10s %10s %13s %13s\n", label, m, n, vertices,
+              seconds[0], seconds[1], value[0], value[1], supports[0], supports[1]);
+  std::printf("%s", refusals.c_str());
   std::fflush(stdout);
 }
 

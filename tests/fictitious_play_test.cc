@@ -271,6 +271,32 @@ INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
                                            "restricted_game_vehicles_127.txt",
                                            "restricted_game_vehicles_393.csv"));
 
+// Drones pair 4 of a --keep-restarts 4 run at iteration 73 (Session 15; written by
+// `stlgame --threads 1 meta-game --iteration 73`): 293 x 293, many near-duplicate
+// members. The whole game's LP ended 5.5e-5 from an equilibrium and missed the
+// certificate, which stopped the run; the LP on subgames solves it, and its value is the
+// U(avg, avg) the resumed run logged at that iteration (0.0533160012). Should the whole
+// game's LP ever pass, it must agree.
+TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
+  size_t m = 0, n = 0;
+  const std::vector<double> a = read_game("restricted_game_drones_293.csv", m, n);
+  ASSERT_EQ(m, 293u);
+  ASSERT_EQ(n, 293u);
+  const ZeroSumSolution s = solve_zero_sum(a, m, n, LpScope::kSubgames);
+  EXPECT_NEAR(s.value, 0.0533160012, 1e-8);  // logged as a float32
+  const auto support = [](const std::vector<double>& w) {
+    return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
+  };
+  EXPECT_EQ(support(s.row), 31);
+  EXPECT_EQ(support(s.col), 31);
+  try {
+    const ZeroSumSolution whole = solve_zero_sum(a, m, n, LpScope::kWholeGame);
+    EXPECT_NEAR(whole.value, s.value, 1e-10);
+  } catch (const std::logic_error& e) {
+    EXPECT_NE(std::string(e.what()).find("certificate gap"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {
   // RPS with rock duplicated: the equilibria give the two rocks any split of 1/3. A vertex
   // gives it all to one; the mean of 8 equilibria of shuffled copies splits it.
