@@ -59,18 +59,25 @@ std::string shown(const std::string& s) {
   return out;
 }
 
-}  // namespace
-
-TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
+// Calls record(line_no, fields) for every non-blank line of text, in order (line numbers
+// from 1; blank lines carry no record).
+template <typename Record>
+void for_each_record(const std::string& text, Record record) {
   std::istringstream in(text);
   std::string line;
   size_t line_no = 0;
-  TraceTable table;
-  bool header_seen = false;
   while (std::getline(in, line)) {
     ++line_no;
-    if (trim(line).empty()) continue;  // blank lines carry no sample
-    std::vector<std::string> fields = split(line);
+    if (!trim(line).empty()) record(line_no, split(line));
+  }
+}
+
+}  // namespace
+
+TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
+  TraceTable table;
+  bool header_seen = false;
+  for_each_record(text, [&](size_t line_no, const std::vector<std::string>& fields) {
     if (!header_seen) {
       std::set<std::string> seen;
       for (size_t i = 0; i < fields.size(); ++i) {
@@ -87,7 +94,7 @@ TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
       table.names = fields;
       table.columns.assign(fields.size(), {});
       header_seen = true;
-      continue;
+      return;
     }
     if (fields.size() != table.names.size()) {
       throw UserError(source + ":" + std::to_string(line_no) + ": row has " +
@@ -109,7 +116,7 @@ TraceTable parse_trace_csv(const std::string& text, const std::string& source) {
       }
       table.columns[i].push_back(v);
     }
-  }
+  });
   if (!header_seen) throw UserError(source + ": the file is empty (no header row)");
   if (table.length() == 0) throw UserError(source + ": the trace is empty (no sample rows)");
   return table;
@@ -140,28 +147,24 @@ std::string format_payoff_csv(const std::vector<double>& a, size_t rows, size_t 
 
 PayoffTable parse_payoff_csv(const std::string& text, const std::string& source,
                              PayoffPrecision precision) {
-  std::istringstream in(text);
-  std::string line;
-  size_t line_no = 0;
   PayoffTable table;
   bool header_seen = false;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (trim(line).empty()) continue;
-    const std::vector<std::string> fields = split(line);
+  for_each_record(text, [&](size_t line_no, const std::vector<std::string>& fields) {
     const std::string where = source + ":" + std::to_string(line_no) + ": ";
     if (!header_seen) {
-      bool header = fields.size() >= 2 && fields[0] == "ego_slot";
-      for (size_t j = 1; header && j < fields.size(); ++j) {
-        header = fields[j] == std::to_string(j - 1);
-      }
-      if (!header) {
+      // The first field that breaks 'ego_slot,0,1,...', or fields.size() if none does.
+      size_t bad = fields[0] == "ego_slot" ? 1 : 0;
+      while (bad > 0 && bad < fields.size() && fields[bad] == std::to_string(bad - 1)) ++bad;
+      if (bad < fields.size() || fields.size() < 2) {
         throw UserError(where + "the header is not 'ego_slot,0,1,...' (a payoff matrix of " +
-                        "stlgame meta-game): '" + shown(line) + "'");
+                        "stlgame meta-game): " +
+                        (bad < fields.size() ? "field " + std::to_string(bad + 1) + " is '" +
+                                                   shown(fields[bad]) + "'"
+                                             : std::string("it names no column")));
       }
       table.cols = fields.size() - 1;
       header_seen = true;
-      continue;
+      return;
     }
     if (fields.size() != table.cols + 1) {
       throw UserError(where + "row has " + std::to_string(fields.size()) +
@@ -181,16 +184,18 @@ PayoffTable parse_payoff_csv(const std::string& text, const std::string& source,
       const std::string value = "value '" + shown(f) + "' of column " + std::to_string(j - 1);
       if (f.empty() || end != f.c_str() + f.size())
         throw UserError(where + value + " is not a number");
-      if (!std::isfinite(v)) throw UserError(where + value + " is not finite");
-      if (errno == ERANGE) {
+      // Overflow is refused; underflow rounds to the nearest (subnormal or zero) value, as
+      // any decimal rounds, so that what format_payoff_csv writes always reads back.
+      if (!std::isfinite(v) && errno == ERANGE) {
         throw UserError(where + value + " is out of the " +
                         (precision == PayoffPrecision::kFloat32 ? "float32" : "float64") +
                         " range");
       }
+      if (!std::isfinite(v)) throw UserError(where + value + " is not finite");
       table.values.push_back(v);
     }
     ++table.rows;
-  }
+  });
   if (!header_seen) throw UserError(source + ": the file is empty (no header row)");
   if (table.rows == 0) throw UserError(source + ": the payoff matrix has no rows");
   return table;
