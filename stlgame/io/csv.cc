@@ -182,8 +182,9 @@ PayoffTable parse_payoff_csv(const std::string& text, const std::string& source,
                            ? static_cast<double>(std::strtof(f.c_str(), &end))
                            : std::strtod(f.c_str(), &end);
       const std::string value = "value '" + shown(f) + "' of column " + std::to_string(j - 1);
-      if (f.empty() || end != f.c_str() + f.size())
+      if (f.empty() || end != f.c_str() + f.size()) {
         throw UserError(where + value + " is not a number");
+      }
       // Overflow is refused; underflow rounds to the nearest (subnormal or zero) value, as
       // any decimal rounds, so that what format_payoff_csv writes always reads back.
       if (!std::isfinite(v) && errno == ERANGE) {
