@@ -89,6 +89,17 @@ if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" > "$tmp/out" 2
    ! grep -qF "| 0.900 (0.500, 0.400) |" "$tmp/out"; then
   echo "FAIL exploitability_table_current_check:"; cat "$tmp/out"; fail=1
 fi
+# --windows: the mean E per window (iterations 0-1 of a 2-iteration run: 1.0 and 0.5).
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 2 > "$tmp/out" 2>&1 ||
+   ! grep -qF "| $tmp/stale | 0.750 |" "$tmp/out" || ! grep -qF "| mean | 0.750 |" "$tmp/out"; then
+  echo "FAIL exploitability_table --windows 2:"; cat "$tmp/out"; fail=1
+fi
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 3 > "$tmp/out" 2>&1 ||
+   ! grep -qF "| $tmp/stale | 0.750 (2) |" "$tmp/out" || ! grep -qF "| mean |  |" "$tmp/out"; then
+  echo "FAIL exploitability_table --windows 3 (a partial window):"; cat "$tmp/out"; fail=1
+fi
+expect_error exploitability_table_windows_zero "--windows must be at least 1, not 0" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 0
 # compare_at_steps.py: a run that never reaches the other's budget is named.
 expect_error compare_at_steps_short "never reaches" \
   "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale" "$tmp/big"
