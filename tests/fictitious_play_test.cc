@@ -230,6 +230,11 @@ std::vector<double> read_game(const std::string& name, size_t& m, size_t& n) {
 
 class RestrictedGameFromARun : public ::testing::TestWithParam<std::string> {};
 
+// How many members a mixture plays (weight above 0).
+long support(const std::vector<double>& w) {
+  return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
+}
+
 // The smallest positive weight of a mixture (1 if none is positive).
 double smallest_weight(const std::vector<double>& w) {
   double smallest = 1;
@@ -284,9 +289,6 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
   ASSERT_EQ(n, 293u);
   const ZeroSumSolution s = solve_zero_sum(a, m, n, LpScope::kSubgames);
   EXPECT_NEAR(s.value, 0.0533160012, 1e-8);  // logged as a float32
-  const auto support = [](const std::vector<double>& w) {
-    return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
-  };
   EXPECT_EQ(support(s.row), 31);
   EXPECT_EQ(support(s.col), 31);
   try {
@@ -325,9 +327,6 @@ TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {
   const ZeroSumSolution v = solve_zero_sum(a, m, n);
   const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 4, 1);
   EXPECT_NEAR(mean.value, v.value, 1e-9);
-  const auto support = [](const std::vector<double>& w) {
-    return std::count_if(w.begin(), w.end(), [](double x) { return x > 0; });
-  };
   EXPECT_GT(support(mean.row), support(v.row));
 }
 
@@ -378,14 +377,10 @@ TEST(FictitiousPlay, RestrictedNashRuleWithSeveralEquilibriaSpreadsOverCopies) {
   for (int k = 2; k < 8; ++k) EXPECT_NEAR(state.history[k].exploitability, 0.0, 1e-12) << k;
   const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 3);
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(x(i), 1.0 / 3.0, 1e-12);
-  const auto played = std::count_if(state.ego_weights.begin(), state.ego_weights.end(),
-                                    [](double w) { return w > 0; });
-  EXPECT_GT(played, 3);                     // some action is played by more than one copy
-  MatrixGame fresh(rock_paper_scissors());  // the LP's vertices alone play 3 members
+  EXPECT_GT(support(state.ego_weights), 3);  // some action is played by more than one copy
+  MatrixGame fresh(rock_paper_scissors());   // the LP's vertices alone play 3 members
   const FspState vertex = play(fresh, 8, AveragingRule::kRestrictedNash);
-  EXPECT_EQ(std::count_if(vertex.ego_weights.begin(), vertex.ego_weights.end(),
-                          [](double w) { return w > 0; }),
-            3);
+  EXPECT_EQ(support(vertex.ego_weights), 3);
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {

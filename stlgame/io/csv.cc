@@ -10,7 +10,6 @@
 #include <fstream>
 #include <set>
 #include <sstream>
-#include <stdexcept>
 
 #include "stlgame/error.h"
 #include "stlgame/io/files.h"
@@ -128,7 +127,7 @@ TraceTable read_trace_csv(const std::string& path) {
 
 std::string format_payoff_csv(const std::vector<double>& a, size_t rows, size_t cols,
                               PayoffPrecision precision) {
-  if (a.size() != rows * cols) throw std::invalid_argument("format_payoff_csv: size mismatch");
+  STLGAME_CHECK(a.size() == rows * cols, "payoff matrix shape");
   std::string csv = "ego_slot";
   for (size_t j = 0; j < cols; ++j) csv += "," + std::to_string(j);
   csv += "\n";
