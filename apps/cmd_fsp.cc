@@ -408,9 +408,10 @@ struct ExploitArgs {
   int epochs = 400;
   uint64_t seed = 12345;
   bool from_population = false;
-  int population_members = 1;    // with --from-population: seeded restarts, best members first
-  int64_t opponent_samples = 0;  // 0: the exact expectation, whatever the run trained with
-  std::string weights;           // a mixture file (meta-game --weights-out) instead of the run's
+  int population_members = 1;       // with --from-population: seeded restarts, best members first
+  int64_t opponent_samples = 0;     // 0: the exact expectation, whatever the run trained with
+  std::vector<double> temperature;  // LSE temperatures of the fresh BRs; empty: the run's
+  std::string weights;              // a mixture file (meta-game --weights-out) instead of the run's
   std::string out;
 };
 
@@ -428,6 +429,9 @@ void run_exploit(const ExploitArgs& args) {
     throw UserError("--population-members needs --from-population");
   }
   if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+  for (const double t : args.temperature) {
+    if (!(t > 0) || !std::isfinite(t)) throw UserError("--temperature must be > 0");
+  }
   const std::string out =
       args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   check_writable(out, "--out");  // before the BRs train, not after
@@ -449,6 +453,10 @@ void run_exploit(const ExploitArgs& args) {
   br.restarts = args.restarts;
   br.epochs = args.epochs;
   br.opponent_samples = args.opponent_samples;
+  if (!args.temperature.empty()) {
+    br.train_semantics.clear();
+    for (const double t : args.temperature) br.train_semantics.push_back({stl::Semantics::kLse, t});
+  }
   // Fresh BRs from scratch; --from-population adds --population-members restarts (the
   // first ones) that start from the best population members against the other's average.
   const int seeded = args.from_population ? args.population_members : 0;
@@ -481,6 +489,14 @@ void run_exploit(const ExploitArgs& args) {
   // Which restart each BR kept: below population_members a seeded one, else from scratch.
   j["best_restart_ego"] = problem.last_best_response(Role::kEgo).best_restart;
   j["best_restart_opp"] = problem.last_best_response(Role::kOpp).best_restart;
+  j["best_semantics_ego"] = problem.last_best_response(Role::kEgo).best_semantics;
+  j["best_semantics_opp"] = problem.last_best_response(Role::kOpp).best_semantics;
+  nlohmann::json semantics = nlohmann::json::array();
+  for (const auto& sem : br.train_semantics) {
+    semantics.push_back(
+        {{"semantics", stl::to_string(sem.semantics)}, {"temperature", sem.temperature}});
+  }
+  j["train_semantics"] = semantics;  // best_semantics_* index it
   j["epochs"] = br.epochs;
   j["opponent_samples"] = br.opponent_samples;
   j["seed"] = args.seed;
@@ -595,6 +611,10 @@ void register_exploit_command(CLI::App& app) {
                   "sample N of the other's components per epoch, judged on the exact "
                   "expectation (0: every component, whatever the run trained with)")
       ->capture_default_str();
+  cmd->add_option("--temperature", args->temperature,
+                  "train the fresh BRs with LSE at these temperatures (e.g. 10,30,100: every "
+                  "initialisation once at each; default: the run's training semantics)")
+      ->delimiter(',');
   cmd->add_option("--weights", args->weights,
                   "check these mixtures of the iteration's populations instead of the run's "
                   "averages: a CSV 'slot,ego,opp' (stlgame meta-game --weights-out)");
@@ -671,7 +691,10 @@ void register_fsp_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--train-semantics", c.train_semantics, "hard | lse (training only)")
       ->capture_default_str();
-  cmd->add_option("--temperature", c.temperature, "LSE temperature for training")
+  cmd->add_option("--temperature", c.temperature,
+                  "LSE temperature for training; several (10,30,100): every BR "
+                  "initialisation trains once at each, the best on hard robustness kept")
+      ->delimiter(',')
       ->capture_default_str();
   cmd->add_option("--opponent-samples", c.opponent_samples,
                   "sample N opponent components per epoch (0: all, exact)")

@@ -20,6 +20,25 @@ void read_field(io::YamlMap& m, const char* key, int& v) {
   v = static_cast<int>(m.integer(key, v));
 }
 void read_field(io::YamlMap& m, const char* key, int64_t& v) { v = m.integer(key, v); }
+// A number or a list of numbers.
+void read_field(io::YamlMap& m, const char* key, std::vector<double>& v) {
+  if (!m.has(key)) return;
+  v = m.node(key).IsScalar() ? std::vector<double>{m.number(key)} : m.numbers(key);
+}
+
+// YAML text of a field: a list of one as its number, so files written before lists
+// read back and compare the same.
+template <typename T>
+void emit(YAML::Emitter& e, const T& value) {
+  e << value;
+}
+void emit(YAML::Emitter& e, const std::vector<double>& value) {
+  if (value.size() == 1) {
+    e << value[0];
+  } else {
+    e << YAML::Flow << value;
+  }
+}
 void read_field(io::YamlMap& m, const char* key, uint64_t& v) {
   const int64_t read = m.integer(key, static_cast<int64_t>(v));
   if (read < 0) throw UserError("'" + m.key_path(key) + "' must be >= 0");
@@ -74,7 +93,8 @@ std::string FspConfig::to_yaml() const {
   YAML::Emitter e;
   e << YAML::BeginMap;
   visit(*this, [&e](const char* key, const auto& value) {
-    e << YAML::Key << key << YAML::Value << value;
+    e << YAML::Key << key << YAML::Value;
+    emit(e, value);
   });
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";
@@ -84,7 +104,7 @@ std::map<std::string, std::string> FspConfig::fields() const {
   std::map<std::string, std::string> out;
   visit(*this, [&out](const char* key, const auto& value) {
     YAML::Emitter e;
-    e << value;
+    emit(e, value);
     out[key] = e.c_str();
   });
   return out;
@@ -141,8 +161,12 @@ void FspConfig::validate() const {
     throw UserError("--keep-restarts applies to --br grad only: a PPO BR has one policy");
   }
   stl::parse_semantics(train_semantics);
-  if (!(temperature > 0) || !std::isfinite(temperature)) {
-    throw UserError("--temperature must be > 0");
+  if (temperature.empty()) throw UserError("--temperature needs at least one value");
+  for (const double k : temperature) {
+    if (!(k > 0) || !std::isfinite(k)) throw UserError("--temperature must be > 0");
+  }
+  if (temperature.size() > 1 && train_semantics != "lse") {
+    throw UserError("--temperature with several values needs --train-semantics lse");
   }
   if (opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
   if (select_every < 1) throw UserError("--select-every must be >= 1");

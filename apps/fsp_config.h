@@ -31,7 +31,9 @@ struct FspConfig {
   int keep_restarts = 1;       // population members per BR: the BR and its best runners-up
   int nash_equilibria = 1;     // with averaging nash: equilibria averaged (1: the LP's vertex)
   std::string train_semantics = "lse";
-  double temperature = 10.0;
+  // LSE temperatures; with several, every BR initialisation trains once at each (the
+  // file holds a number for one, a list for several).
+  std::vector<double> temperature{10.0};
   int64_t opponent_samples = 0;
   int select_every = 10;  // with opponent_samples: epochs between exact judgements
   int64_t hidden = 32;

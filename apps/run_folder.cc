@@ -30,7 +30,10 @@ trainers::GradientBrOptions gradient_options(const FspConfig& c) {
   br.lr = c.lr;
   br.restarts = c.restarts;
   br.warm_start = c.warm_start;
-  br.train_semantics = {stl::parse_semantics(c.train_semantics), c.temperature};
+  br.train_semantics.clear();
+  for (const double k : c.temperature) {
+    br.train_semantics.push_back({stl::parse_semantics(c.train_semantics), k});
+  }
   br.opponent_samples = c.opponent_samples;
   br.select_every = c.select_every;
   br.hidden = c.hidden;

@@ -76,6 +76,8 @@ expect_error fsp_keep_uniform "--keep-restarts 2 needs --averaging nash: the 'un
 expect_error fsp_keep_many "--keep-restarts must be in [1, --restarts] (2), got 3" fsp --scenario "$configs/vehicles.yaml" --averaging nash --restarts 2 --keep-restarts 3 --out "$tmp/run_keep"
 expect_error fsp_equilibria_uniform "--nash-equilibria 4 needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-equilibria 4 --out "$tmp/run_keep"
 expect_error fsp_equilibria_zero "--nash-equilibria must be >= 1" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 0 --out "$tmp/run_keep"
+expect_error fsp_temperature "--temperature must be > 0" fsp --scenario "$configs/vehicles.yaml" --temperature 10,-3 --out "$tmp/run_keep"
+expect_error fsp_temperatures_hard "--temperature with several values needs --train-semantics lse" fsp --scenario "$configs/vehicles.yaml" --train-semantics hard --temperature 10,30 --out "$tmp/run_keep"
 expect_error fsp_select_exact "--select-every applies with --opponent-samples only" fsp --scenario "$configs/vehicles.yaml" --select-every 5 --out "$tmp/run_keep"
 expect_error fsp_select_zero "--select-every must be >= 1" fsp --scenario "$configs/vehicles.yaml" --opponent-samples 4 --select-every 0 --out "$tmp/run_keep"
 expect_error fsp_keep_ppo "--keep-restarts applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --averaging nash --keep-restarts 2 --out "$tmp/run_keep"
@@ -104,6 +106,20 @@ out=$("$bin" stl --spec "always(x > -1) and F[0,1](y >= 2)" --trace "$tmp/good.c
 # export / eval / br (issue 5): refused clearly, nothing written.
 "$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 2 --epochs 1 --restarts 1 \
   --hidden 4 --plot-samples 0 --no-plots --out "$tmp/run1" >/dev/null 2>&1 || { echo "FAIL: tiny run"; fail=1; }
+# Several temperatures: config.yaml holds the list (one stays a number), a resume must give
+# the same list, and exploit's JSON names the semantics of its BRs.
+"$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 1 --epochs 1 --restarts 1 \
+  --hidden 4 --plot-samples 0 --no-plots --temperature 10,30 --out "$tmp/run_temps" >/dev/null 2>&1 ||
+  { echo "FAIL: run with two temperatures"; fail=1; }
+grep -qx "temperature: \[10, 30\]" "$tmp/run_temps/config.yaml" || { echo "FAIL: temperature list not in config.yaml"; fail=1; }
+grep -qx "temperature: 10" "$tmp/run1/config.yaml" || { echo "FAIL: one temperature is not a number"; fail=1; }
+expect_error fsp_resume_temperature "--temperature 10 differs from the run's [10, 30]" fsp --resume "$tmp/run_temps" --temperature 10
+"$bin" --threads 1 exploit --run "$tmp/run1" --epochs 1 --restarts 1 --temperature 5,50 --out "$tmp/temps.json" >/dev/null 2>&1 ||
+  { echo "FAIL: exploit with two temperatures"; fail=1; }
+/usr/bin/python3 -c 'import json,sys; j=json.load(open(sys.argv[1]))
+assert [s["temperature"] for s in j["train_semantics"]] == [5, 50], j["train_semantics"]
+assert j["best_semantics_ego"] in (0, 1) and j["best_semantics_opp"] in (0, 1)' "$tmp/temps.json" ||
+  { echo "FAIL: exploit JSON does not name its two semantics"; fail=1; }
 "$bin" export --run "$tmp/run1" --role opp --out "$tmp/opp.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 "$bin" export --run "$tmp/run1" --role ego --br 1 --out "$tmp/ego.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 expect_error export_run "is not a run folder" export --run "$tmp" --role ego --out "$tmp/x.pt"
@@ -123,6 +139,7 @@ expect_error export_iteration_negative "--iteration" export --run "$tmp/run1" --
 expect_error exploit_iteration_negative "--iteration" exploit --run "$tmp/run1" --iteration -7
 expect_error exploit_out "cannot write into folder" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --out "$tmp/none/e.json"
 expect_error exploit_samples "--opponent-samples must be >= 0" exploit --run "$tmp/run1" --opponent-samples -2
+expect_error exploit_temperature "--temperature must be > 0" exploit --run "$tmp/run1" --temperature 30,0
 # --resume --iterations can only extend a run; the finished run and its files stay as they were.
 cp "$tmp/run1/state.json" "$tmp/state_before.json"
 expect_error fsp_resume_shrink "--iterations 1 is below the run's 2" fsp --resume "$tmp/run1" --iterations 1

@@ -747,6 +747,52 @@ TEST(GradientBestResponse, RanksEveryRestartBestFirst) {
   EXPECT_GT(br.ranked[0].value, br.ranked[2].value) << "the test needs distinct restarts";
 }
 
+// With two training semantics every initialisation trains once under each. Each
+// semantics' block is the BR that semantics alone trains from the same seed (a parameter's
+// Adam step depends on its own gradient only), and the BR is the best of all the blocks.
+TEST(GradientBestResponse, SeveralSemanticsTrainEveryInitialisationUnderEach) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(4);
+  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const std::vector<stl::RobustnessOptions> semantics{{stl::Semantics::kLse, 3.0},
+                                                      {stl::Semantics::kHard, 1.0}};
+  trainers::GradientBrOptions options = one_restart(8);
+  options.restarts = 2;
+  options.train_semantics = semantics;
+  const trainers::BrRequest request = br_request(s, opp, trainers::Role::kEgo, 2);
+  const trainers::BestResponse both = trainers::GradientBestResponse(options).train(request);
+  ASSERT_EQ(both.ranked.size(), 4u);
+  double best = -1e9;
+  for (const auto& entry : both.ranked) best = std::max(best, entry.value);
+  EXPECT_EQ(both.value, best);
+  EXPECT_EQ(both.ranked[0].restart, both.best_restart);
+  EXPECT_EQ(both.ranked[0].semantics, both.best_semantics);
+  std::vector<double> by_semantics[2];
+  for (int v = 0; v < 2; ++v) {
+    trainers::GradientBrOptions alone = options;
+    alone.train_semantics = {semantics[static_cast<size_t>(v)]};
+    const trainers::BestResponse one = trainers::GradientBestResponse(alone).train(request);
+    ASSERT_EQ(one.ranked.size(), 2u);
+    for (const auto& entry : one.ranked) {
+      const auto same = std::find_if(both.ranked.begin(), both.ranked.end(), [&](const auto& e) {
+        return e.restart == entry.restart && e.semantics == v;
+      });
+      ASSERT_NE(same, both.ranked.end()) << "restart " << entry.restart << ", semantics " << v;
+      EXPECT_NEAR(same->value, entry.value, 1e-5) << "restart " << entry.restart;
+      for (size_t i = 0; i < 4; ++i) {
+        EXPECT_TRUE(
+            at::allclose(same->policy.parameters()[i], entry.policy.parameters()[i], 1e-4, 1e-5))
+            << "restart " << entry.restart << ", semantics " << v << ", parameter " << i;
+      }
+      by_semantics[v].push_back(entry.value);
+    }
+  }
+  std::sort(by_semantics[0].begin(), by_semantics[0].end());
+  std::sort(by_semantics[1].begin(), by_semantics[1].end());
+  EXPECT_NE(by_semantics[0], by_semantics[1]) << "the test needs semantics that train apart";
+}
+
 // With keep_restarts 2 each iteration appends the BR and its best runner-up, and the
 // restricted game, cached and grown one iteration at a time, equals the payoffs of the
 // whole populations evaluated at once.

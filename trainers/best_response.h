@@ -43,7 +43,8 @@ struct BestResponse {
   policies::LstmStack policy;  // one component
   double value = 0;            // expected hard utility for the role (rho, or -rho)
   int best_epoch = 0;
-  int best_restart = 0;
+  int best_restart = 0;         // the initialisation it came from
+  int best_semantics = 0;       // the training semantics it came from (GradientBrOptions)
   int64_t simulated_steps = 0;  // joint env steps spent training
   std::vector<double> curve;    // per epoch (or update): best expected hard utility so far
   // Every restart's best parameters with its value, best first (ranked[0] is `policy`),
@@ -51,7 +52,8 @@ struct BestResponse {
   struct Ranked {
     policies::LstmStack policy;
     double value = 0;
-    int restart = 0;
+    int restart = 0;    // initialisation
+    int semantics = 0;  // training semantics
   };
   std::vector<Ranked> ranked;
   // Per-epoch or per-update training diagnostics (name -> one value each), for logs.
@@ -70,8 +72,10 @@ struct GradientBrOptions {
   double lr = 1e-3;
   int restarts = 4;         // best of N initialisations, chosen on hard robustness
   bool warm_start = false;  // the first restarts start from BrRequest::warm_start
-  // Training semantics; reporting and selection always use hard robustness.
-  stl::RobustnessOptions train_semantics{stl::Semantics::kLse, 10.0};
+  // Training semantics; reporting and selection always use hard robustness. With several,
+  // every initialisation (seeded or random) trains once under each, restarts x size
+  // trainees in all: no one LSE temperature suits both roles of every game (docs/fsp.md).
+  std::vector<stl::RobustnessOptions> train_semantics{{stl::Semantics::kLse, 10.0}};
   int64_t opponent_samples = 0;  // 0: every mixture component once (exact expectation)
   // With opponent_samples: the restarts are judged on the exact expectation every N
   // epochs (and the last); the best epoch is the best judged one.

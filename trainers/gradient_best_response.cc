@@ -31,7 +31,12 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const envs::Scenario& scenario = *req.scenario;
   const policies::MixturePolicy& opponent = *req.opponent;
   const auto options = at::TensorOptions().dtype(options_.dtype);
-  const int64_t restarts = options_.restarts;
+  const std::vector<stl::RobustnessOptions>& semantics = options_.train_semantics;
+  STLGAME_CHECK(!semantics.empty(), "a gradient BR needs a training semantics");
+  // Trainee slot p = v * inits + i trains initialisation i under semantics v.
+  const int64_t inits = options_.restarts;
+  const int64_t variants = static_cast<int64_t>(semantics.size());
+  const int64_t restarts = inits * variants;
   const int64_t components = opponent.stack.count();
   const bool sampled = options_.opponent_samples > 0;
   const int64_t per_restart = sampled ? options_.opponent_samples : components;
@@ -41,14 +46,17 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   at::Generator gen = at::detail::createCPUGenerator(req.seed);
   policies::LstmShape shape{2 * scenario.game->state_dim(), scenario.game->action_dim(),
                             options_.hidden};
-  policies::LstmStack trainee = policies::LstmStack::random(restarts, shape, gen, options);
+  policies::LstmStack trainee = policies::LstmStack::random(inits, shape, gen, options);
   if (options_.warm_start && req.warm_start) {
-    // Warm policy i seeds restart i; the restarts after them start at random.
+    // Warm policy i seeds initialisation i; the ones after them start at random.
     const policies::LstmStack warm = req.warm_start->to(options);
-    STLGAME_CHECK(warm.count() <= restarts, "more warm starts than restarts");
+    STLGAME_CHECK(warm.count() <= inits, "more warm starts than restarts");
     for (size_t i = 0; i < 4; ++i) {
       trainee.parameters()[i].narrow(0, 0, warm.count()).copy_(warm.parameters()[i]);
     }
+  }
+  if (variants > 1) {
+    trainee = policies::LstmStack::concat(std::vector<policies::LstmStack>(variants, trainee));
   }
   trainee.set_requires_grad(true);
   torch::optim::Adam adam(trainee.parameters(), torch::optim::AdamOptions(options_.lr));
@@ -73,7 +81,27 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const at::Tensor row_weight =
       sampled ? at::full({batch}, 1.0 / per_restart, options) : exact_weight;
   const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
-  const bool train_hard = options_.train_semantics.semantics == stl::Semantics::kHard;
+  // One semantics: the rollout computes it. Several: the rollout computes hard rho (the
+  // judge's), and each semantics' block of rows is evaluated again under its own.
+  const bool rollout_hard = variants > 1 || semantics[0].semantics == stl::Semantics::kHard;
+  const stl::RobustnessOptions& rollout_semantics = rollout_hard ? hard : semantics[0];
+  const int64_t variant_rows = inits * per_restart;
+  auto train_rho = [&](const RolloutResult& r) {
+    if (variants == 1) return r.robustness.rho;
+    std::vector<at::Tensor> blocks;
+    for (int64_t v = 0; v < variants; ++v) {
+      const int64_t first = v * variant_rows;
+      if (semantics[v].semantics == stl::Semantics::kHard) {
+        blocks.push_back(r.robustness.rho.narrow(0, first, variant_rows));
+        continue;
+      }
+      RolloutResult block;
+      block.ego_traj = r.ego_traj.narrow(0, first, variant_rows);
+      block.opp_traj = r.opp_traj.narrow(0, first, variant_rows);
+      blocks.push_back(spec_robustness(scenario, block, semantics[v]).rho);
+    }
+    return at::cat(blocks);
+  };
   // sign * E[hard rho] of each restart, from rows laid out [restarts, per restart].
   auto restart_values = [&](const at::Tensor& rho_hard, const at::Tensor& weight) {
     return (rho_hard.detach() * weight * sign)
@@ -99,8 +127,8 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
       r = sampled
               ? play(batch,
                      {&frozen, at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen)},
-                     options_.train_semantics)
-              : play(batch, every_component, options_.train_semantics);
+                     rollout_semantics)
+              : play(batch, every_component, rollout_semantics);
     }
     if (judged) {
       at::Tensor value;
@@ -110,7 +138,8 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
                                exact_weight);
       } else {
         value = restart_values(
-            train_hard ? r->robustness.rho : spec_robustness(scenario, *r, hard).rho, exact_weight);
+            rollout_hard ? r->robustness.rho : spec_robustness(scenario, *r, hard).rho,
+            exact_weight);
       }
       const auto* v = value.data_ptr<double>();
       for (int64_t i = 0; i < restarts; ++i) {
@@ -131,7 +160,7 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     if (req.progress) req.progress({req.role, epoch, options_.epochs, epoch_best});
     if (last) break;
 
-    const at::Tensor loss = -(r->robustness.rho * row_weight).sum() * sign;
+    const at::Tensor loss = -(train_rho(*r) * row_weight).sum() * sign;
     if (!std::isfinite(loss.item<double>())) {
       throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite loss at " +
                       "epoch " + std::to_string(epoch) + "; lower --lr or --temperature");
@@ -152,12 +181,14 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   std::vector<int> order(static_cast<size_t>(restarts));
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&best](int a, int b) { return best[a] > best[b]; });
-  for (const int i : order) out.ranked.push_back({best_params[i], best[i], i});
+  const int n = static_cast<int>(inits);
+  for (const int p : order) out.ranked.push_back({best_params[p], best[p], p % n, p / n});
   const int chosen = order.front();
   out.policy = best_params[chosen];
   out.value = best[chosen];
   out.best_epoch = best_epoch[chosen];
-  out.best_restart = chosen;
+  out.best_restart = chosen % n;
+  out.best_semantics = chosen / n;
   return out;
 }
 

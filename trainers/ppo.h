@@ -52,8 +52,9 @@ struct PpoOptions {
 
 // Episode budget of one BR against a mixture of `components` policies.
 int64_t ppo_budget_episodes(const PpoOptions& options, int64_t components);
-// Sets the budget to what a gradient BR with `grad` simulates: (epochs + 1) x restarts
-// episodes per opponent component, or per opponent sample if it samples the opponent.
+// Sets the budget to what a gradient BR with `grad` simulates: (epochs + 1) x restarts x
+// training semantics episodes per opponent component, or per opponent sample if it
+// samples the opponent.
 void match_gradient_budget(PpoOptions& options, const GradientBrOptions& grad);
 
 // Generalised advantage estimation over whole episodes. rewards, values: [B, T].

@@ -18,7 +18,8 @@ int64_t ppo_budget_episodes(const PpoOptions& options, int64_t components) {
 }
 
 void match_gradient_budget(PpoOptions& options, const GradientBrOptions& grad) {
-  const int64_t per_row = static_cast<int64_t>(grad.epochs + 1) * grad.restarts;
+  const int64_t per_row = static_cast<int64_t>(grad.epochs + 1) * grad.restarts *
+                          static_cast<int64_t>(grad.train_semantics.size());
   if (grad.opponent_samples > 0) {
     options.total_episodes = per_row * grad.opponent_samples;
   } else {
