@@ -100,6 +100,17 @@ if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 3 > 
 fi
 expect_error exploitability_table_windows_zero "--windows must be at least 1, not 0" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 0
+# --check NAME: another check file of the same folder (here one that finds more).
+echo '{"iteration": 2, "exploitability": 1.2, "gain_ego": 0.7, "gain_opp": 0.5}' \
+  > "$tmp/stale/exploit_temps.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_temps.json \
+     > "$tmp/out" 2>&1 || ! grep -qF "| 1.200 (0.700, 0.500) |" "$tmp/out"; then
+  echo "FAIL exploitability_table --check:"; cat "$tmp/out"; fail=1
+fi
+expect_error exploitability_table_check_missing "exploit_none.json does not exist" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_none.json
+expect_error exploitability_table_check_path "--check names a file in each run folder" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check ../x.json
 # compare_at_steps.py: a run that never reaches the other's budget is named.
 expect_error compare_at_steps_short "never reaches" \
   "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale" "$tmp/big"
