@@ -474,8 +474,9 @@ void run_exploit(const ExploitArgs& args) {
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
   std::fprintf(stderr,
                "[exploit] training fresh BRs (%d restarts from scratch + %d from the best "
-               "population members x %d epochs) against the averages of iteration %d\n",
-               args.restarts, seeded, br.epochs, k);
+               "population members x %d epochs, each under %zu training semantics) against the "
+               "averages of iteration %d\n",
+               args.restarts, seeded, br.epochs, br.train_semantics.size(), k);
   // Iteration k of the same loop, from the averages it started with, computes exactly the
   // quantities the run logged; the averaging update that would follow is not needed.
   const trainers::IterationSummary s =
