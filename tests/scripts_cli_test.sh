@@ -107,6 +107,14 @@ if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploi
      > "$tmp/out" 2>&1 || ! grep -qF "| 1.200 (0.700, 0.500) |" "$tmp/out"; then
   echo "FAIL exploitability_table --check:"; cat "$tmp/out"; fail=1
 fi
+# Two checks: each gain is its best over them (ego 0.7 from the first, opp 0.8 from the
+# second), so the sides are taken apart.
+echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.1, "gain_opp": 0.8}' \
+  > "$tmp/stale/exploit_other.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_temps.json \
+     --check exploit_other.json > "$tmp/out" 2>&1 || ! grep -qF "| 1.500 (0.700, 0.800) |" "$tmp/out"; then
+  echo "FAIL exploitability_table with two --check:"; cat "$tmp/out"; fail=1
+fi
 expect_error exploitability_table_check_missing "exploit_none.json does not exist" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_none.json
 expect_error exploitability_table_check_path "--check names a file in each run folder" \
