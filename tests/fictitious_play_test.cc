@@ -299,6 +299,24 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
   }
 }
 
+// Vehicles pair 4 of the `nashsampled` run at its iteration 108 (Session 17; written by
+// `stlgame --threads 1 meta-game` on a copy of the run whose state.json named the
+// iteration's 4 new members): 437 x 437. The run stopped there: its mean of 8 equilibria
+// (seed 109) ended with "an improving column that keeps the basis regular", and so does
+// `meta-game` on this game, while `meta-game --nash-equilibria 1` solves it (-0.024373).
+// The vertex on subgames solves it with its certificate; the mean of 8 is not fixed yet
+// (docs/status.md).
+TEST(ZeroSumSolver, VertexOfAVehiclesRunOnSubgames437) {
+  size_t m = 0, n = 0;
+  const std::vector<double> a = read_game("restricted_game_vehicles_437.csv", m, n);
+  ASSERT_EQ(m, 437u);
+  ASSERT_EQ(n, 437u);
+  const ZeroSumSolution s = solve_zero_sum(a, m, n, LpScope::kSubgames);
+  EXPECT_NEAR(s.value, -0.024373, 5e-7);
+  EXPECT_EQ(support(s.row), 56);
+  EXPECT_EQ(support(s.col), 56);
+}
+
 TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {
   // RPS with rock duplicated: the equilibria give the two rocks any split of 1/3. A vertex
   // gives it all to one; the mean of 8 equilibria of shuffled copies splits it.
