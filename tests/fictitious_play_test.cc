@@ -301,12 +301,12 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
 
 // Vehicles pair 4 of the `nashsampled` run at its iteration 108 (Session 17; written by
 // `stlgame --threads 1 meta-game` on a copy of the run whose state.json named the
-// iteration's 4 new members): 437 x 437. The run stopped there: its mean of 8 equilibria
-// (seed 109) ended with "an improving column that keeps the basis regular", and so does
-// `meta-game` on this game, while `meta-game --nash-equilibria 1` solves it (-0.024373).
-// The vertex on subgames solves it with its certificate; the mean of 8 is not fixed yet
-// (docs/status.md).
-TEST(ZeroSumSolver, VertexOfAVehiclesRunOnSubgames437) {
+// iteration's 4 new members): 437 x 437. The run stopped there: in one shuffled copy of
+// its mean of 8 equilibria (seed 109) the simplex stalled, every improving column leaving
+// the basis near-singular. The vertex on subgames solves it with its certificate, at the
+// value `meta-game --nash-equilibria 1` printed (-0.024373); the mean of 8 now leaves that
+// copy out, as it does a copy that misses the certificate, and has the same value.
+TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
   size_t m = 0, n = 0;
   const std::vector<double> a = read_game("restricted_game_vehicles_437.csv", m, n);
   ASSERT_EQ(m, 437u);
@@ -315,6 +315,10 @@ TEST(ZeroSumSolver, VertexOfAVehiclesRunOnSubgames437) {
   EXPECT_NEAR(s.value, -0.024373, 5e-7);
   EXPECT_EQ(support(s.row), 56);
   EXPECT_EQ(support(s.col), 56);
+  const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 8, 109, LpScope::kSubgames);
+  EXPECT_NEAR(mean.value, s.value, 1e-9);
+  EXPECT_LT(mean.equilibria, 8) << "the stalled copy is left out";
+  EXPECT_GT(mean.equilibria, 1);
 }
 
 TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {

@@ -14,6 +14,13 @@
 namespace stlgame::trainers {
 namespace {
 
+// The simplex has improving columns, but from a fresh tableau each one's pivot leaves the
+// basis near-singular: a numerical dead end on a degenerate game, not a wrong answer.
+// Fatal for the game's own vertex; a shuffled copy that meets it is left out.
+struct SimplexStalled : std::logic_error {
+  using std::logic_error::logic_error;
+};
+
 using RowMajorMap =
     Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 
@@ -238,7 +245,11 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff)
       enter = t.entering(banned);
     }
     if (enter < 0) {
-      STLGAME_CHECK(t.entering() < 0, "an improving column that keeps the basis regular");
+      if (t.entering() >= 0) {
+        throw SimplexStalled(
+            "internal error: the simplex stalled: every improving column leaves the basis "
+            "near-singular (a degenerate game)");
+      }
       break;
     }
     const Eigen::Index leave = t.leaving(enter);
@@ -396,26 +407,30 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
       for (size_t j = 0; j < cols; ++j) shuffled(i, j) = payoff(pr[i], pc[j]);
     }
     const RowMajorMap copy(shuffled.data(), shuffled.rows(), shuffled.cols());
-    std::pair<Eigen::VectorXd, Eigen::VectorXd> copy_vertex;
+    Strategies start;  // with subgames: the ties, at their places in the copy
     if (scope == LpScope::kSubgames) {
       for (size_t i = 0; i < rows; ++i)
         row_at[static_cast<size_t>(pr[i])] = static_cast<Eigen::Index>(i);
       for (size_t j = 0; j < cols; ++j)
         col_at[static_cast<size_t>(pc[j])] = static_cast<Eigen::Index>(j);
-      Strategies start;
       for (const Eigen::Index i : ties.rows) start.rows.push_back(row_at[static_cast<size_t>(i)]);
       for (const Eigen::Index j : ties.cols) start.cols.push_back(col_at[static_cast<size_t>(j)]);
       std::sort(start.rows.begin(), start.rows.end());
       std::sort(start.cols.begin(), start.cols.end());
-      copy_vertex = subgame_vertex(copy, std::move(start));
-    } else {
-      copy_vertex = lp_vertex(copy);
+    }
+    std::pair<Eigen::VectorXd, Eigen::VectorXd> copy_vertex;
+    try {
+      copy_vertex =
+          scope == LpScope::kSubgames ? subgame_vertex(copy, std::move(start)) : lp_vertex(copy);
+    } catch (const SimplexStalled&) {
+      continue;  // left out, like a copy that misses the certificate
     }
     const auto& [r, c] = copy_vertex;
     for (size_t i = 0; i < rows; ++i) x(pr[i]) = r(static_cast<Eigen::Index>(i));
     for (size_t j = 0; j < cols; ++j) y(pc[j]) = c(static_cast<Eigen::Index>(j));
-    // A copy whose vertex misses the certificate (games of near-duplicate strategies can,
-    // docs/fsp.md) is left out; the game's own vertex is always in.
+    // A copy whose vertex misses the certificate, or whose simplex stalled (games of
+    // near-duplicate strategies can, docs/fsp.md), is left out; the game's own vertex is
+    // always in.
     if (!is_equilibrium(payoff, x, y)) continue;
     row += x;
     col += y;
