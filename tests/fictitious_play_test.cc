@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -228,6 +229,18 @@ std::vector<double> read_game(const std::string& name, size_t& m, size_t& n) {
   return a;
 }
 
+// A run's square restricted game from tests/data; a game of another size throws, which
+// fails the test.
+std::vector<double> read_square_game(const std::string& name, size_t size) {
+  size_t m = 0, n = 0;
+  std::vector<double> a = read_game(name, m, n);
+  if (m != size || n != size) {
+    throw std::runtime_error(name + " is " + std::to_string(m) + " x " + std::to_string(n) +
+                             ", not " + std::to_string(size) + " x " + std::to_string(size));
+  }
+  return a;
+}
+
 class RestrictedGameFromARun : public ::testing::TestWithParam<std::string> {};
 
 // How many members a mixture plays (weight above 0).
@@ -283,10 +296,8 @@ INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
 // U(avg, avg) the resumed run logged at that iteration (0.0533160012). Should the whole
 // game's LP ever pass, it must agree.
 TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
-  size_t m = 0, n = 0;
-  const std::vector<double> a = read_game("restricted_game_drones_293.csv", m, n);
-  ASSERT_EQ(m, 293u);
-  ASSERT_EQ(n, 293u);
+  const size_t m = 293, n = 293;
+  const std::vector<double> a = read_square_game("restricted_game_drones_293.csv", m);
   const ZeroSumSolution s = solve_zero_sum(a, m, n, LpScope::kSubgames);
   EXPECT_NEAR(s.value, 0.0533160012, 1e-8);  // logged as a float32
   EXPECT_EQ(support(s.row), 31);
@@ -307,10 +318,8 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
 // value `meta-game --nash-equilibria 1` printed (-0.024373); the mean of 8 now leaves that
 // copy out, as it does a copy that misses the certificate, and has the same value.
 TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
-  size_t m = 0, n = 0;
-  const std::vector<double> a = read_game("restricted_game_vehicles_437.csv", m, n);
-  ASSERT_EQ(m, 437u);
-  ASSERT_EQ(n, 437u);
+  const size_t m = 437, n = 437;
+  const std::vector<double> a = read_square_game("restricted_game_vehicles_437.csv", m);
   const ZeroSumSolution s = solve_zero_sum(a, m, n, LpScope::kSubgames);
   EXPECT_NEAR(s.value, -0.024373, 5e-7);
   EXPECT_EQ(support(s.row), 56);
@@ -344,8 +353,8 @@ TEST(ZeroSumSolver, CentralEquilibriumMixesTiedStrategies) {
   }
   // A run's 393 x 393 game: the mean of 4 equilibria has the game's value and plays more
   // of the tied members than the vertex.
-  size_t m = 0, n = 0;
-  const std::vector<double> a = read_game("restricted_game_vehicles_393.csv", m, n);
+  const size_t m = 393, n = 393;
+  const std::vector<double> a = read_square_game("restricted_game_vehicles_393.csv", m);
   const ZeroSumSolution v = solve_zero_sum(a, m, n);
   const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 4, 1);
   EXPECT_NEAR(mean.value, v.value, 1e-9);
