@@ -429,9 +429,7 @@ void run_exploit(const ExploitArgs& args) {
     throw UserError("--population-members needs --from-population");
   }
   if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
-  for (const double t : args.temperature) {
-    if (!(t > 0) || !std::isfinite(t)) throw UserError("--temperature must be > 0");
-  }
+  if (!args.temperature.empty()) check_temperatures(args.temperature);
   const std::string out =
       args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   check_writable(out, "--out");  // before the BRs train, not after
@@ -453,10 +451,7 @@ void run_exploit(const ExploitArgs& args) {
   br.restarts = args.restarts;
   br.epochs = args.epochs;
   br.opponent_samples = args.opponent_samples;
-  if (!args.temperature.empty()) {
-    br.train_semantics.clear();
-    for (const double t : args.temperature) br.train_semantics.push_back({stl::Semantics::kLse, t});
-  }
+  if (!args.temperature.empty()) br.train_semantics = training_semantics("lse", args.temperature);
   // Fresh BRs from scratch; --from-population adds --population-members restarts (the
   // first ones) that start from the best population members against the other's average.
   const int seeded = args.from_population ? args.population_members : 0;

@@ -161,10 +161,7 @@ void FspConfig::validate() const {
     throw UserError("--keep-restarts applies to --br grad only: a PPO BR has one policy");
   }
   stl::parse_semantics(train_semantics);
-  if (temperature.empty()) throw UserError("--temperature needs at least one value");
-  for (const double k : temperature) {
-    if (!(k > 0) || !std::isfinite(k)) throw UserError("--temperature must be > 0");
-  }
+  check_temperatures(temperature);
   if (temperature.size() > 1 && train_semantics != "lse") {
     throw UserError("--temperature with several values needs --train-semantics lse");
   }
@@ -199,6 +196,13 @@ void FspConfig::validate() const {
   if (!positive(ppo_max_grad_norm)) throw UserError("--ppo-max-grad-norm must be > 0");
   if (!non_negative(ppo_target_kl)) throw UserError("--ppo-target-kl must be >= 0");
   if (!std::isfinite(ppo_init_log_std)) throw UserError("--ppo-init-log-std must be finite");
+}
+
+void check_temperatures(const std::vector<double>& temperatures) {
+  if (temperatures.empty()) throw UserError("--temperature needs at least one value");
+  for (const double k : temperatures) {
+    if (!(k > 0) || !std::isfinite(k)) throw UserError("--temperature must be > 0");
+  }
 }
 
 std::string flag_name(const std::string& key) {

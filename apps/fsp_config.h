@@ -14,6 +14,9 @@ namespace stlgame::apps {
 // The command-line flag of a config key: "ppo_lr" -> "--ppo-lr".
 std::string flag_name(const std::string& key);
 
+// Refuses an empty --temperature list or a value that is not > 0 and finite.
+void check_temperatures(const std::vector<double>& temperatures);
+
 // Every setting of a run. Written to RUN/config.yaml and read back by --resume.
 struct FspConfig {
   std::string scenario;  // path as given

@@ -23,6 +23,14 @@ at::ScalarType scalar_type(const FspConfig& c) {
   return c.dtype == "float64" ? at::kDouble : at::kFloat;
 }
 
+std::vector<stl::RobustnessOptions> training_semantics(const std::string& semantics,
+                                                       const std::vector<double>& temperatures) {
+  const stl::Semantics kind = stl::parse_semantics(semantics);
+  std::vector<stl::RobustnessOptions> out;
+  for (const double k : temperatures) out.push_back({kind, k});
+  return out;
+}
+
 // The gradient-BR options a run was trained with.
 trainers::GradientBrOptions gradient_options(const FspConfig& c) {
   trainers::GradientBrOptions br;
@@ -30,10 +38,7 @@ trainers::GradientBrOptions gradient_options(const FspConfig& c) {
   br.lr = c.lr;
   br.restarts = c.restarts;
   br.warm_start = c.warm_start;
-  br.train_semantics.clear();
-  for (const double k : c.temperature) {
-    br.train_semantics.push_back({stl::parse_semantics(c.train_semantics), k});
-  }
+  br.train_semantics = training_semantics(c.train_semantics, c.temperature);
   br.opponent_samples = c.opponent_samples;
   br.select_every = c.select_every;
   br.hidden = c.hidden;

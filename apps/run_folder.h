@@ -34,6 +34,9 @@ namespace stlgame::apps {
 // ppo_episodes > 0 fixes it.
 at::ScalarType scalar_type(const FspConfig& config);
 trainers::GradientBrOptions gradient_options(const FspConfig& config);
+// The gradient BR's training semantics: `semantics` (hard | lse) at each temperature.
+std::vector<stl::RobustnessOptions> training_semantics(const std::string& semantics,
+                                                       const std::vector<double>& temperatures);
 trainers::PpoOptions ppo_options(const FspConfig& config);
 std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config);
 // The FSP problem's options a run's settings imply (trainers::StlFspProblem).
