@@ -86,7 +86,8 @@ echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.5, "gain_opp": 0.4}'
 mkdir -p "$tmp/big"
 printf '%s\n' "iteration,exploitability,cumulative_simulated_steps" "0,2.0,500" > "$tmp/big/exploitability.csv"
 if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" > "$tmp/out" 2>&1 ||
-   ! grep -qF "| 0.900 (0.500, 0.400) |" "$tmp/out"; then
+   ! grep -qF "| 0.900 (0.500, 0.400) |" "$tmp/out" ||
+   ! grep -qF "| pair | E_0 | E at mid-run | E_last |" "$tmp/out"; then
   echo "FAIL exploitability_table_current_check:"; cat "$tmp/out"; fail=1
 fi
 # --windows: the mean E per window (iterations 0-1 of a 2-iteration run: 1.0 and 0.5).
