@@ -518,6 +518,7 @@ struct MetaGameArgs {
   int equilibria = 0;  // equilibria averaged (restricted_nash_weights); 0: the run's own
   std::string out;
   std::string weights_out;
+  std::string pure_weights_out;  // the best single members as weights (MixingValues)
 };
 
 void run_meta_game(const MetaGameArgs& args) {
@@ -530,6 +531,7 @@ void run_meta_game(const MetaGameArgs& args) {
   check_writable(out, "--out");
   const int equilibria = args.equilibria == 0 ? config.nash_equilibria : args.equilibria;
   if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
+  if (!args.pure_weights_out.empty()) check_writable(args.pure_weights_out, "--pure-weights-out");
   const size_t n = run.population_size(k);
   // The run's own problem, so the matrix is evaluated in the batches the loop evaluated it
   // in (StlFspProblem::extend_payoffs grows it by iterations): with the run's thread count
@@ -570,15 +572,17 @@ void run_meta_game(const MetaGameArgs& args) {
       m.row_pure_index, m.row_pure, m.col_pure_index, m.col_pure, m.row_vs_informed,
       s.value - m.row_vs_informed, m.col_vs_informed, m.col_vs_informed - s.value);
   if (!args.weights_out.empty()) {
-    std::string w = "slot,ego,opp\n";
-    char line[96];
-    for (size_t i = 0; i < n; ++i) {
-      std::snprintf(line, sizeof line, "%zu,%.17g,%.17g\n", i, s.row[i], s.col[i]);
-      w += line;
-    }
-    io::write_file_atomic(args.weights_out, w);
+    write_weights_csv(args.weights_out, s.row, s.col);
     std::printf("written: %s (its weights; stlgame exploit --weights checks them)\n",
                 args.weights_out.c_str());
+  }
+  if (!args.pure_weights_out.empty()) {
+    std::vector<double> ego(n, 0.0), opp(n, 0.0);
+    ego[m.row_pure_index] = 1;
+    opp[m.col_pure_index] = 1;
+    write_weights_csv(args.pure_weights_out, ego, opp);
+    std::printf("written: %s (the two pure members as weights, ego slot %zu and opp slot %zu)\n",
+                args.pure_weights_out.c_str(), m.row_pure_index, m.col_pure_index);
   }
 }
 
@@ -635,6 +639,9 @@ void register_meta_game_command(CLI::App& app) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--weights-out", args->weights_out,
                   "also write the equilibrium's weights, CSV 'slot,ego,opp'");
+  cmd->add_option("--pure-weights-out", args->pure_weights_out,
+                  "also write the best single members (the ego's max-min, the opp's min-max "
+                  "member) as weights, CSV 'slot,ego,opp'");
   cmd->callback([args]() { run_meta_game(*args); });
 }
 

@@ -6,6 +6,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <sstream>
@@ -368,6 +369,17 @@ std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {
       break;
   }
   return s + ")";
+}
+
+void write_weights_csv(const std::string& path, const std::vector<double>& ego,
+                       const std::vector<double>& opp) {
+  std::string w = "slot,ego,opp\n";
+  char line[96];
+  for (size_t i = 0; i < ego.size(); ++i) {
+    std::snprintf(line, sizeof line, "%zu,%.17g,%.17g\n", i, ego[i], opp[i]);
+    w += line;
+  }
+  io::write_file_atomic(path, w);
 }
 
 std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::string& path) {

@@ -106,6 +106,9 @@ trainers::Role parse_role(const std::string& text, const std::string& what);
 // players' weights (each >= 0, each column summing to 1 within 1e-6), as `stlgame
 // meta-game --weights-out` writes them. UserError naming the file and line otherwise.
 std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::string& path);
+// Writes one (atomically), the weights with 17 digits so that they read back exactly.
+void write_weights_csv(const std::string& path, const std::vector<double>& ego,
+                       const std::vector<double>& opp);
 
 bool path_exists(const std::string& path);
 // Refuses an output file path that cannot be written (empty, a folder, or in a folder that

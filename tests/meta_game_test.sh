@@ -22,8 +22,12 @@ for k in 0 2 3; do
   "$bin" --threads 1 meta-game --run "$tmp/run" --iteration $k >"$tmp/out$k.txt" 2>"$tmp/err$k.txt" ||
     { cat "$tmp/err$k.txt"; exit 1; }
 done
-"$bin" --threads 1 meta-game --run "$tmp/run" --weights-out "$tmp/w1.csv" >"$tmp/w1.txt" 2>&1 ||
-  { cat "$tmp/w1.txt"; exit 1; }
+"$bin" --threads 1 meta-game --run "$tmp/run" --weights-out "$tmp/w1.csv" \
+  --pure-weights-out "$tmp/p1.csv" >"$tmp/w1.txt" 2>&1 || { cat "$tmp/w1.txt"; exit 1; }
+# the two pure members play each other: eval gives their entry of the game
+"$bin" --threads 1 eval --scenario "$scenario" --init 1 --ego "$tmp/run:weights=$tmp/p1.csv" \
+  --opp "$tmp/run:weights=$tmp/p1.csv" --episodes 4 --out "$tmp/eval_pure.json" >/dev/null \
+  2>"$tmp/eval_pure.log" || { cat "$tmp/eval_pure.log"; exit 1; }
 "$bin" --threads 1 meta-game --run "$tmp/run" --nash-equilibria 4 --weights-out "$tmp/w4.csv" \
   >"$tmp/w4.txt" 2>&1 || { cat "$tmp/w4.txt"; exit 1; }
 # a run whose averages are means of 3 equilibria: meta-game of iteration 1 finds them
@@ -115,6 +119,14 @@ else:
     got = (int(mp.group(1)), float(mp.group(2)), int(mp.group(3)), float(mp.group(4)), float(mi.group(1)), float(mi.group(2)))
     if got[0] != want[0] or got[2] != want[2] or any(abs(g - w) > 2e-6 for g, w in zip(got[1:], want[1:]) if isinstance(g, float)):
         print(f"FAIL mixing values {got}, recomputed {want}"); ok = False
+# --pure-weights-out: one-hot at the max-min ego row and the min-max opp column, which meet
+# at their entry of the game
+p1 = [(float(r[1]), float(r[2])) for r in list(csv.reader(open(f"{tmp}/p1.csv")))[1:]]
+if p1 != [(float(i == want[0]), float(j == want[2])) for i, j in zip(range(7), range(7))]:
+    print(f"FAIL --pure-weights-out: {p1}, want ego slot {want[0]} and opp slot {want[2]}"); ok = False
+pure_rho = json.load(open(f"{tmp}/eval_pure.json"))["opp"][0]["rho_mean"]
+if abs(pure_rho - game[want[0]][want[2]]) > 1e-5:
+    print(f"FAIL pure members: eval rho {pure_rho}, game entry {game[want[0]][want[2]]}"); ok = False
 informed = list(csv.DictReader(open(f"{tmp}/run/informed_br_opp.csv")))
 support = [(str(i), w) for i, w in enumerate(state["ego_weights"]) if w > 0]
 if informed[0]["slot"] != "avg" or [(r["slot"], float(r["weight"])) for r in informed[1:]] != support:
