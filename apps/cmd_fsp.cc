@@ -608,8 +608,9 @@ void register_exploit_command(CLI::App& app) {
                   "down")
       ->capture_default_str();
   cmd->add_option("--opponent-samples", args->opponent_samples,
-                  "sample N of the other's components per epoch, judged on the exact "
-                  "expectation (0: every component, whatever the run trained with)")
+                  "sample N of the other's components per epoch once it has more than N, "
+                  "judged on the exact expectation (0: every component, whatever the run "
+                  "trained with)")
       ->capture_default_str();
   cmd->add_option("--temperature", args->temperature,
                   "train the fresh BRs with LSE at these temperatures (e.g. 10,30,100: every "
@@ -700,7 +701,8 @@ void register_fsp_command(CLI::App& app) {
       ->delimiter(',')
       ->capture_default_str();
   cmd->add_option("--opponent-samples", c.opponent_samples,
-                  "sample N opponent components per epoch (0: all, exact)")
+                  "sample N opponent components per epoch once the mixture has more than N "
+                  "(0: all, exact)")
       ->capture_default_str();
   cmd->add_option("--select-every", c.select_every,
                   "with --opponent-samples: judge the restarts on the exact expectation "

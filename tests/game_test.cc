@@ -610,6 +610,32 @@ TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
   EXPECT_EQ(br.simulated_steps, (20 * 2 + 6 * 4) * 49);
 }
 
+// A mixture of no more components than --opponent-samples is taken exactly: the same BR,
+// curve and cost as without sampling (sampling N >= K rows would cost more, and be noisy).
+TEST(GradientBestResponse, SmallMixturesAreTakenExactly) {
+  const envs::Scenario s =
+      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  at::Generator gen = at::detail::createCPUGenerator(3);
+  const policies::MixturePolicy opp = random_pair(gen, 0.3);
+  trainers::GradientBrOptions options;
+  options.epochs = 12;
+  options.restarts = 2;
+  const trainers::BestResponse exact =
+      trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
+  for (const int64_t samples : {2, 5}) {
+    options.opponent_samples = samples;
+    const trainers::BestResponse br =
+        trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
+    EXPECT_EQ(br.curve, exact.curve) << samples << " samples";
+    EXPECT_EQ(br.simulated_steps, exact.simulated_steps) << samples << " samples";
+    // 13 epochs (12 steps and the last judgement) of 4 rows, 49 joint steps each
+    EXPECT_EQ(br.simulated_steps, 13 * 4 * 49);
+    for (size_t i = 0; i < 4; ++i) {
+      EXPECT_TRUE(torch::equal(br.policy.parameters()[i], exact.policy.parameters()[i])) << i;
+    }
+  }
+}
+
 // The opponent's BR minimises rho: its value is E[-rho] of the returned policy against the
 // ego mixture, with the players in their own rollout slots.
 TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {

@@ -76,9 +76,11 @@ struct GradientBrOptions {
   // every initialisation (seeded or random) trains once under each, restarts x size
   // trainees in all: no one LSE temperature suits both roles of every game (docs/fsp.md).
   std::vector<stl::RobustnessOptions> train_semantics{{stl::Semantics::kLse, 10.0}};
-  int64_t opponent_samples = 0;  // 0: every mixture component once (exact expectation)
-  // With opponent_samples: the restarts are judged on the exact expectation every N
-  // epochs (and the last); the best epoch is the best judged one.
+  // 0: every mixture component once (exact expectation). N > 0: N draws per epoch and
+  // restart once the mixture has more than N components (a smaller one is taken exactly).
+  int64_t opponent_samples = 0;
+  // When sampling: the restarts are judged on the exact expectation every N epochs (and
+  // the last); the best epoch is the best judged one.
   int select_every = 10;
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;

@@ -38,7 +38,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const int64_t variants = static_cast<int64_t>(semantics.size());
   const int64_t restarts = inits * variants;
   const int64_t components = opponent.stack.count();
-  const bool sampled = options_.opponent_samples > 0;
+  // Sampling pays once the mixture has more components than samples; a smaller one is
+  // taken exactly, which costs no more rows and has no sampling noise.
+  const bool sampled = options_.opponent_samples > 0 && components > options_.opponent_samples;
   const int64_t per_restart = sampled ? options_.opponent_samples : components;
   const int64_t batch = restarts * per_restart;
   const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
