@@ -25,10 +25,8 @@
 #include "stlgame/error.h"
 #include "stlgame/fast_math.h"
 #include "stlgame/fused.h"
-#include "stlgame/io/files.h"
 #include "stlgame/threads.h"
 #include "tests/scenarios.h"
-#include "tests/test_config.h"
 #include "trainers/best_response.h"
 #include "trainers/rollout.h"
 #include "trainers/stl_fsp.h"
@@ -105,10 +103,10 @@ TEST(Drones, OneStepByHand) {
 
 using test::pursuit_scenario;
 using test::scenario_text;
+using test::shipped_scenario;
 
 TEST(Scenario, VehicleSpecMatchesHandWrittenEvaluation) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s = shipped_scenario("vehicles");
   ASSERT_EQ(s.initial_conditions.size(), 5u);
   ASSERT_EQ(s.horizon, 50);
   const int64_t T = 50;
@@ -137,8 +135,7 @@ TEST(Scenario, VehicleSpecMatchesHandWrittenEvaluation) {
 // The drones spec reads positions, s[3:6] (the authors' code read the velocities,
 // ../shared/reference/SCENARIOS.md): velocities of 7 everywhere would change every term.
 TEST(Scenario, DroneSpecMatchesHandWrittenEvaluation) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/drones.yaml");
+  const envs::Scenario s = shipped_scenario("drones");
   ASSERT_EQ(s.horizon, 50);
   const int64_t T = 50;
   auto ego = torch::full({1, T, 6}, 7.0, torch::kDouble);
@@ -310,8 +307,7 @@ class RecordingActor final : public policies::Actor {
 // Each player observes [own state, other's state]: the ego [s_ego, s_opp], the opponent
 // [s_opp, s_ego] (policies/actor.h). The first step is one vehicle_step of each player.
 TEST(Rollout, EachPlayerObservesItsOwnStateFirst) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s = shipped_scenario("vehicles");
   const auto opts = torch::TensorOptions().dtype(torch::kDouble);
   RecordingActor ego(torch::tensor({0.5, 1.0}, opts)), opp(torch::tensor({-0.25, 2.0}, opts));
   const auto r = trainers::rollout(s, 1, 1, ego, opp, {stl::Semantics::kHard, 1.0}, opts);
@@ -554,6 +550,11 @@ policies::MixturePolicy random_pair(at::Generator& gen, double first_weight) {
   return {policies::LstmStack::random(2, {10, 2, 32}, gen, torch::kFloat),
           {first_weight, 1.0 - first_weight}};
 }
+// The same, drawn from a generator of its own seeded with `seed`.
+policies::MixturePolicy random_pair(uint64_t seed, double first_weight) {
+  at::Generator gen = at::detail::createCPUGenerator(seed);
+  return random_pair(gen, first_weight);
+}
 trainers::GradientBrOptions one_restart(int epochs) {
   trainers::GradientBrOptions options;
   options.epochs = epochs;
@@ -562,10 +563,8 @@ trainers::GradientBrOptions one_restart(int epochs) {
 }
 
 TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
-  at::Generator gen = at::detail::createCPUGenerator(1);
-  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(1, 0.5);
   const trainers::GradientBestResponse oracle(one_restart(60));
   const trainers::BestResponse br = oracle.train(br_request(s, opp, trainers::Role::kEgo, 4));
   ASSERT_EQ(br.curve.size(), 61u);
@@ -580,10 +579,8 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
 // are judged on the exact expectation, every select_every epochs and at the last: the
 // value is the returned policy's exact E[rho], not the best of many one-sample means.
 TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
-  at::Generator gen = at::detail::createCPUGenerator(3);
-  const policies::MixturePolicy opp = random_pair(gen, 0.3);
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(3, 0.3);
   trainers::GradientBrOptions options;
   options.epochs = 20;
   options.restarts = 2;
@@ -613,10 +610,8 @@ TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
 // A mixture of no more components than --opponent-samples is taken exactly: the same BR,
 // curve and cost as without sampling (sampling N >= K rows would cost more, and be noisy).
 TEST(GradientBestResponse, SmallMixturesAreTakenExactly) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
-  at::Generator gen = at::detail::createCPUGenerator(3);
-  const policies::MixturePolicy opp = random_pair(gen, 0.3);
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(3, 0.3);
   trainers::GradientBrOptions options;
   options.epochs = 12;
   options.restarts = 2;
@@ -640,8 +635,7 @@ TEST(GradientBestResponse, SmallMixturesAreTakenExactly) {
 // ego mixture, with the players in their own rollout slots.
 TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {
   const envs::Scenario s = pursuit_scenario();
-  at::Generator gen = at::detail::createCPUGenerator(2);
-  const policies::MixturePolicy ego = random_pair(gen, 0.25);
+  const policies::MixturePolicy ego = random_pair(2, 0.25);
   const trainers::BestResponse br = trainers::GradientBestResponse(one_restart(60))
                                         .train(br_request(s, ego, trainers::Role::kOpp, 4));
   ASSERT_EQ(br.curve.size(), 61u);
@@ -653,8 +647,7 @@ TEST(GradientBestResponse, OpponentRoleMinimisesRobustness) {
 // With warm_start, restart 0 starts from the given policy: with 0 epochs the BR is that
 // policy, and its value is the policy's expected robustness.
 TEST(GradientBestResponse, WarmStartBeginsAtTheGivenPolicy) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s = shipped_scenario("vehicles");
   at::Generator gen = at::detail::createCPUGenerator(6);
   const policies::MixturePolicy opp = random_pair(gen, 0.5);
   const policies::LstmStack warm = policies::LstmStack::random(1, {10, 2, 32}, gen, torch::kFloat);
@@ -674,8 +667,7 @@ TEST(GradientBestResponse, WarmStartBeginsAtTheGivenPolicy) {
 // Several warm policies seed one restart each: with 0 epochs and no random restart left,
 // the BR is the better of the two, and its value that policy's expected robustness.
 TEST(GradientBestResponse, EachWarmPolicySeedsItsOwnRestart) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s = shipped_scenario("vehicles");
   at::Generator gen = at::detail::createCPUGenerator(8);
   const policies::MixturePolicy opp = random_pair(gen, 0.5);
   const policies::LstmStack warm = policies::LstmStack::random(2, {10, 2, 32}, gen, torch::kFloat);
@@ -702,8 +694,7 @@ TEST(GradientBestResponse, EachWarmPolicySeedsItsOwnRestart) {
 // best_members ranks a role's population by its expected utility against the other's
 // average: the same order as the utilities computed one member at a time.
 TEST(StlFspProblem, BestMembersAreRankedByUtilityAgainstTheAverage) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s = shipped_scenario("vehicles");
   trainers::GradientBrOptions br = one_restart(3);
   br.hidden = 8;
   const trainers::GradientBestResponse oracle(br);
@@ -743,10 +734,8 @@ TEST(StlFspProblem, BestMembersAreRankedByUtilityAgainstTheAverage) {
 // The BR ranks every restart by its best hard value, best first, the BR itself leading;
 // each ranked value is that policy's expected robustness, evaluated afresh.
 TEST(GradientBestResponse, RanksEveryRestartBestFirst) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
-  at::Generator gen = at::detail::createCPUGenerator(4);
-  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(4, 0.5);
   trainers::GradientBrOptions options = one_restart(3);
   options.restarts = 3;
   const trainers::BestResponse br =
@@ -777,10 +766,8 @@ TEST(GradientBestResponse, RanksEveryRestartBestFirst) {
 // semantics' block is the BR that semantics alone trains from the same seed (a parameter's
 // Adam step depends on its own gradient only), and the BR is the best of all the blocks.
 TEST(GradientBestResponse, SeveralSemanticsTrainEveryInitialisationUnderEach) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
-  at::Generator gen = at::detail::createCPUGenerator(4);
-  const policies::MixturePolicy opp = random_pair(gen, 0.5);
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(4, 0.5);
   const std::vector<stl::RobustnessOptions> semantics{{stl::Semantics::kLse, 3.0},
                                                       {stl::Semantics::kHard, 1.0}};
   trainers::GradientBrOptions options = one_restart(8);
@@ -823,8 +810,7 @@ TEST(GradientBestResponse, SeveralSemanticsTrainEveryInitialisationUnderEach) {
 // restricted game, cached and grown one iteration at a time, equals the payoffs of the
 // whole populations evaluated at once.
 TEST(StlFspProblem, KeptRestartsJoinThePopulationAndTheRestrictedGame) {
-  const envs::Scenario s =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario s = shipped_scenario("vehicles");
   trainers::GradientBrOptions br = one_restart(2);
   br.hidden = 8;
   br.restarts = 3;

@@ -9,11 +9,10 @@
 #include "envs/scenario.h"
 #include "stlgame/error.h"
 #include "stlgame/io/csv.h"
-#include "stlgame/io/files.h"
 #include "stlgame/io/yaml_config.h"
 #include "stlgame/stl/formula.h"
 #include "stlgame/stl/parser.h"
-#include "tests/test_config.h"
+#include "tests/scenarios.h"
 #include "trainers/best_response.h"
 #include "trainers/fictitious_play.h"
 #include "trainers/stl_fsp.h"
@@ -43,7 +42,7 @@ TEST(FuzzRegression, NonScalarYamlKeyIsAUserError) {
   const std::string msg = user_error_of([&] { m.finish(); });
   EXPECT_NE(msg.find("not a plain name"), std::string::npos) << msg;
 
-  std::string text = io::read_text_file(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  std::string text = test::scenario_text("vehicles");
   const std::string region = "  red_circle:";
   ASSERT_NE(text.find(region), std::string::npos);
   text.replace(text.find(region), region.size(), "  ? [red, circle]\n  :");
@@ -176,8 +175,7 @@ OneIteration one_iteration(const envs::Scenario& scenario, at::ScalarType dtype)
 }
 
 TEST(Numerics, Float32AndFloat64AgreeOnAShortFspIteration) {
-  const envs::Scenario scenario =
-      envs::load_scenario(std::string(STLGAME_SOURCE_DIR) + "/configs/vehicles.yaml");
+  const envs::Scenario scenario = test::shipped_scenario("vehicles");
   const OneIteration run32 = one_iteration(scenario, at::kFloat);
   const OneIteration run64 = one_iteration(scenario, at::kDouble);
   const trainers::IterationSummary& f32 = run32.summary;

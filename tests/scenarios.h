@@ -9,8 +9,17 @@
 
 namespace stlgame::test {
 
+inline std::string scenario_path(const std::string& name) {
+  return std::string(STLGAME_SOURCE_DIR) + "/configs/" + name + ".yaml";
+}
+
 inline std::string scenario_text(const std::string& name) {
-  return io::read_text_file(std::string(STLGAME_SOURCE_DIR) + "/configs/" + name + ".yaml");
+  return io::read_text_file(scenario_path(name));
+}
+
+// A shipped game as the loader gives it: "vehicles" or "drones".
+inline envs::Scenario shipped_scenario(const std::string& name) {
+  return envs::load_scenario(scenario_path(name));
 }
 
 // The vehicles game with only the spec's distance term, so that both players decide rho
