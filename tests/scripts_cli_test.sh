@@ -71,13 +71,15 @@ if ls "$src"/docs/scripts_cli_test_figure.* >/dev/null 2>&1; then
   echo "FAIL plot_exploitability: wrote docs/scripts_cli_test_figure.* on bad input"; fail=1
   rm -f "$src"/docs/scripts_cli_test_figure.*
 fi
-# Two variants that map to one label (trailing digits read as a run length) must still be
-# told apart in the legend: distinct labels and distinct colours.
+# Two versions of one variant (the tag's trailing digits: a run length or a setting) must
+# be told apart in the legend, by distinct labels and colours, and a tag with digits is
+# named as given even alone (nashkeep64 is not nashkeep).
 if ! "$py" -c 'import sys; sys.path.insert(0, sys.argv[1]); import plot_exploitability as p
 e = p.legend_entries(["grad-nashkeep", "grad-nashkeep400", "grad"])
 assert e["grad-nashkeep"][0] != e["grad-nashkeep400"][0], e
 assert len({c for _, c in e.values()}) == 3, e
-assert e["grad"] == ("stlgame, gradient BR", "tab:blue"), e' "$src/benchmarks"; then
+assert e["grad"] == ("stlgame, gradient BR", "tab:blue"), e
+assert p.legend_entries(["grad-nashkeep64"])["grad-nashkeep64"][0].endswith("(nashkeep64)")' "$src/benchmarks"; then
   echo "FAIL plot_exploitability legend_entries"; fail=1
 fi
 expect_error exploitability_table_missing "exploit_final.json does not exist" \
