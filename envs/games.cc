@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <set>
@@ -113,7 +114,11 @@ at::Tensor vehicle_step_tensor_ops(const at::Tensor& state, const at::Tensor& ac
       at::stack({v * at::cos(psi), v * at::sin(psi), f_steer(delta, action.select(1, 0), p),
                  f_acc(v, action.select(1, 1), p), v * at::tan(delta) / p.wheelbase},
                 1);  // [B, 5]
-  return state + dt * derivative;
+  // delta and v saturate at their bounds within the step (envs/vehicles.h).
+  const double inf = std::numeric_limits<double>::infinity();
+  const at::Tensor lo = at::tensor({-inf, -inf, p.steer_min, p.v_min, -inf}, state.options());
+  const at::Tensor hi = at::tensor({inf, inf, p.steer_max, p.v_max, inf}, state.options());
+  return at::clamp(state + dt * derivative, lo, hi);
 }
 
 // The fused step: the ~40 ops above as one autograd node, with the derivatives those ops
@@ -133,8 +138,10 @@ class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction
         const double delta = s[2], v = s[3], psi = s[4];
         out[0] = static_cast<scalar_t>(s[0] + dt * v * std::cos(psi));
         out[1] = static_cast<scalar_t>(s[1] + dt * v * std::sin(psi));
-        out[2] = static_cast<scalar_t>(delta + dt * steer(s[2], a[0], p).value);
-        out[3] = static_cast<scalar_t>(v + dt * acc(s[3], a[1], p).value);
+        out[2] =
+            saturate<scalar_t>(delta + dt * steer(s[2], a[0], p).value, p.steer_min, p.steer_max)
+                .value;
+        out[3] = saturate<scalar_t>(v + dt * acc(s[3], a[1], p).value, p.v_min, p.v_max).value;
         out[4] = static_cast<scalar_t>(psi + dt * v * std::tan(delta) / p.wheelbase);
       }
     });
@@ -164,15 +171,20 @@ class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction
         const double delta = s[2], v = s[3], psi = s[4];
         const double c = std::cos(psi), sn = std::sin(psi), tn = std::tan(delta);
         const Derivative st = steer(s[2], a[0], p), ac = acc(s[3], a[1], p);
+        // A saturated component passes no gradient back (at::clamp's convention).
+        const double g2 = saturate<scalar_t>(delta + dt * st.value, p.steer_min, p.steer_max).passes
+                              ? gr[2]
+                              : 0.0;
+        const double g3 =
+            saturate<scalar_t>(v + dt * ac.value, p.v_min, p.v_max).passes ? gr[3] : 0.0;
         ds[0] = gr[0];
         ds[1] = gr[1];
-        ds[2] = static_cast<scalar_t>(gr[2] + gr[4] * dt * v * (1.0 + tn * tn) / p.wheelbase);
-        ds[3] =
-            static_cast<scalar_t>(gr[0] * dt * c + gr[1] * dt * sn +
-                                  gr[3] * (1.0 + dt * ac.d_state) + gr[4] * dt * tn / p.wheelbase);
+        ds[2] = static_cast<scalar_t>(g2 + gr[4] * dt * v * (1.0 + tn * tn) / p.wheelbase);
+        ds[3] = static_cast<scalar_t>(gr[0] * dt * c + gr[1] * dt * sn +
+                                      g3 * (1.0 + dt * ac.d_state) + gr[4] * dt * tn / p.wheelbase);
         ds[4] = static_cast<scalar_t>(gr[4] - gr[0] * dt * v * sn + gr[1] * dt * v * c);
-        da[0] = static_cast<scalar_t>(gr[2] * dt * st.d_input);
-        da[1] = static_cast<scalar_t>(gr[3] * dt * ac.d_input);
+        da[0] = static_cast<scalar_t>(g2 * dt * st.d_input);
+        da[1] = static_cast<scalar_t>(g3 * dt * ac.d_input);
       }
     });
     return {d_state, d_action, at::Tensor(), at::Tensor()};
@@ -205,6 +217,19 @@ class VehicleStepFunction : public torch::autograd::Function<VehicleStepFunction
   struct Derivative {
     double value, d_state, d_input;
   };
+
+  // The Euler step's component x, rounded to T, clamped to [lo, hi] rounded to T, and
+  // whether the clamp passes the gradient (on the closed interval, as at::clamp does).
+  template <typename T>
+  struct Saturated {
+    T value;
+    bool passes;
+  };
+  template <typename T>
+  static Saturated<T> saturate(double x, double lo, double hi) {
+    const T v = static_cast<T>(x), l = static_cast<T>(lo), h = static_cast<T>(hi);
+    return {std::clamp(v, l, h), v >= l && v <= h};
+  }
 
   template <typename T>
   static Derivative steer(T delta, T v_delta, const VehicleParams& p) {

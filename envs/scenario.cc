@@ -3,10 +3,12 @@
 #include <ATen/ATen.h>
 
 #include <algorithm>
+#include <optional>
 
 #include "stlgame/error.h"
 #include "stlgame/io/files.h"
 #include "stlgame/io/yaml_config.h"
+#include "stlgame/stl/formula.h"
 #include "stlgame/stl/parser.h"
 
 namespace stlgame::envs {
@@ -123,6 +125,16 @@ Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& 
       throw UserError("'spec' reads unknown signal '" + name + "' (game '" + s.game_name +
                       "' has: " + list + ")");
     }
+  }
+  // rho at t = 0 reads samples 0..T_phi, which the trajectory must hold: a window past its
+  // end would be cut there, and one wholly past it has no samples (+-inf robustness).
+  // horizon() throws past int64; an unbounded interval (nullopt) runs to the end.
+  const std::optional<int64_t> needed = stl::horizon(s.spec);
+  if (needed && *needed >= s.horizon) {
+    throw UserError("'spec' reads samples up to t = " + std::to_string(*needed) +
+                    " (its horizon) but 'horizon' is " + std::to_string(s.horizon) +
+                    " samples (t = 0.." + std::to_string(s.horizon - 1) + "): raise 'horizon' to " +
+                    std::to_string(*needed + 1) + " or shorten the spec's windows");
   }
   m.finish();
   return s;

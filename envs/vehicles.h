@@ -4,6 +4,14 @@
 // State [s_x, s_y, delta, v, psi], input [v_delta, a_long]:
 //   s_x' = v cos(psi), s_y' = v sin(psi), delta' = f_steer(delta, v_delta),
 //   v' = f_acc(v, a_long), psi' = v / l_wb * tan(delta).
+//
+// The constraint functions hold delta and v in their ranges in continuous time, but an
+// explicit Euler step of length dt would carry them past a bound by up to dt times the
+// rate (0.32 rad of steering at dt = 0.1, 76% past delta_max). So the step saturates
+// them at the bound they reach within the step, which is the exact solution of
+// delta' = f_steer(delta, v_delta) over a step with the input held:
+//   delta_{t+1} = clamp(delta_t + dt f_steer(delta_t, v_delta), delta_min, delta_max),
+// and v likewise in [v_min, v_max]. The other components are explicit Euler.
 #pragma once
 
 #include <ATen/core/Tensor.h>
@@ -26,7 +34,8 @@ struct VehicleParams {
 at::Tensor f_steer(const at::Tensor& delta, const at::Tensor& v_delta, const VehicleParams& p);
 // CommonRoad acceleration constraint, elementwise on tensors.
 at::Tensor f_acc(const at::Tensor& v, const at::Tensor& a_long, const VehicleParams& p);
-// One explicit-Euler step of one vehicle: [B, 5], [B, 2] -> [B, 5]. On CPU it is one fused
+// One step of one vehicle (explicit Euler, delta and v saturated at their bounds, as
+// above): [B, 5], [B, 2] -> [B, 5]. On CPU it is one fused
 // autograd node with hand-written derivatives (those the tensor ops give); elsewhere, or
 // under a ScopedTensorOpFallback (stlgame/fused.h), the tensor ops of f_steer / f_acc.
 at::Tensor vehicle_step(const at::Tensor& state, const at::Tensor& action, const VehicleParams& p,

@@ -83,6 +83,44 @@ TEST(Vehicles, OneEulerStepByHand) {
   for (int i = 0; i < 5; ++i) EXPECT_NEAR(next[0][i].item<double>(), expected[i], 1e-12) << i;
 }
 
+// Full steering from delta = 0 at 3.2 rad/s: Euler alone would give 0.32, 0.64, 0.96 rad;
+// the step stops the angle at delta_max = 0.4189 in its second step, and there the angle
+// passes no gradient to the state or the action. Speed saturates at v_max likewise. Both
+// the fused step and the tensor ops.
+TEST(Vehicles, StepSaturatesSteeringAndSpeedAtTheirBounds) {
+  for (const bool fallback : {false, true}) {
+    std::optional<ScopedTensorOpFallback> guard;
+    if (fallback) guard.emplace();
+    auto s = torch::tensor({{0.0, 0.0, 0.0, 19.8, 0.0}}, torch::kDouble);
+    const auto a = torch::tensor({{3.2, 3.0}}, torch::kDouble);
+    const double delta[4] = {0.32, 0.4189, 0.4189, 0.4189};
+    const double v[4] = {20.0, 20.0, 20.0, 20.0};  // 19.8 + 0.3 = 20.1 -> 20; then blocked
+    for (int k = 0; k < 4; ++k) {
+      s = envs::vehicle_step(s, a, kCar, 0.1);
+      EXPECT_NEAR(s[0][2].item<double>(), delta[k], 1e-12) << "fallback " << fallback << " k " << k;
+      EXPECT_NEAR(s[0][3].item<double>(), v[k], 1e-12) << "fallback " << fallback << " k " << k;
+    }
+    // Gradients of the next angle and speed, saturated (0.4 + 0.32 > 0.4189; 19.9 + 0.3 >
+    // 20) and free (0.0 + 0.32; 1.0 + 0.3).
+    const auto x =
+        torch::tensor({{0.0, 0.0, 0.4, 19.9, 0.0}, {0.0, 0.0, 0.0, 1.0, 0.0}}, torch::kDouble)
+            .requires_grad_(true);
+    const auto u = torch::tensor({{3.2, 3.0}, {3.2, 3.0}}, torch::kDouble).requires_grad_(true);
+    const auto next = envs::vehicle_step(x, u, kCar, 0.1);
+    EXPECT_NEAR(next[0][2].item<double>(), 0.4189, 1e-12);
+    EXPECT_NEAR(next[0][3].item<double>(), 20.0, 1e-12);
+    (next.select(1, 2) + next.select(1, 3)).sum().backward();
+    EXPECT_EQ(x.grad()[0][2].item<double>(), 0.0) << "fallback " << fallback;
+    EXPECT_EQ(x.grad()[0][3].item<double>(), 0.0) << "fallback " << fallback;
+    EXPECT_EQ(u.grad()[0][0].item<double>(), 0.0) << "fallback " << fallback;
+    EXPECT_EQ(u.grad()[0][1].item<double>(), 0.0) << "fallback " << fallback;
+    EXPECT_NEAR(x.grad()[1][2].item<double>(), 1.0, 1e-12) << "fallback " << fallback;
+    EXPECT_NEAR(x.grad()[1][3].item<double>(), 1.0, 1e-12) << "fallback " << fallback;
+    EXPECT_NEAR(u.grad()[1][0].item<double>(), 0.1, 1e-12) << "fallback " << fallback;
+    EXPECT_NEAR(u.grad()[1][1].item<double>(), 0.1, 1e-12) << "fallback " << fallback;
+  }
+}
+
 TEST(Drones, OneStepByHand) {
   const auto m = envs::DroneModel::paper(0.2);
   EXPECT_NEAR(m.B(0, 0), 1.96, 1e-12);
@@ -203,6 +241,10 @@ TEST(Scenario, BadConfigsNameTheField) {
                "unknown signal 'ego_w'");
   expect_error(replace("spec: >\n  eventually[0,49]", "spec: >\n  eventually[0,49]]"),
                "spec syntax error");
+  expect_error(replace("horizon: 50", "horizon: 40"),
+               "'spec' reads samples up to t = 49 (its horizon) but 'horizon' is 40 samples");
+  expect_error(replace("and always[0,49]((ego_x - opp_x)", "and always[50,60]((ego_x - opp_x)"),
+               "raise 'horizon' to 61");
   expect_error(replace("game: vehicles", "game: boats"), "unknown game 'boats'");
   expect_error("", "empty");
   expect_error("name: [unclosed\n", "YAML syntax error");
@@ -216,7 +258,12 @@ envs::Scenario short_scenario(const std::string& name, int horizon) {
   std::string text = scenario_text(name);
   const size_t at = text.find("horizon: 50");
   text.replace(at, 11, "horizon: " + std::to_string(horizon));
-  // Windows must still fit: [0,49] is cut at the end of the trace anyway.
+  // The spec's windows [0,49] shrink to the trace, [0, horizon - 1], which the scenario
+  // requires of them.
+  const std::string window = "[0," + std::to_string(horizon - 1) + "]";
+  for (size_t w = text.find("[0,49]"); w != std::string::npos; w = text.find("[0,49]", w)) {
+    text.replace(w, 6, window);
+  }
   return envs::parse_scenario(text, name);
 }
 
@@ -406,7 +453,8 @@ TEST(FusedKernels, VehicleStepMatchesTensorOps) {
   // Every branch: free, rate clamped both ways, steering blocked at both limits and free
   // there when turning back; acceleration free, clamped to -a_max, limited above v_switch,
   // the tie u == limit at v = v_switch (at::minimum splits the gradient), blocked at v_max
-  // and v_min, and v = 0; then random states.
+  // and v_min, and v = 0; the angle and the speed saturating within the step at both
+  // bounds; then random states.
   const std::vector<std::array<double, 7>> cases = {
       {0.0, 0.0, 0.1, 1.0, 0.5, 1.0, 2.0},     {1.0, -2.0, 0.0, 3.0, -2.0, 5.0, -12.0},
       {0.0, 0.0, 0.0, 1.0, 0.0, -5.0, 12.0},   {0.0, 0.0, 0.4189, 10.0, 1.0, 1.0, 9.0},
@@ -414,6 +462,7 @@ TEST(FusedKernels, VehicleStepMatchesTensorOps) {
       {0.0, 0.0, -0.4189, 2.0, 1.0, 2.0, 1.0}, {0.0, 0.0, 0.2, 7.319, 3.0, 0.0, 9.51},
       {0.0, 0.0, 0.2, 20.0, 3.0, 0.0, 1.0},    {0.0, 0.0, 0.2, 20.0, 3.0, 0.0, -1.0},
       {0.0, 0.0, 0.2, -5.0, 3.0, 0.0, -1.0},   {0.0, 0.0, 0.2, 0.0, 3.0, 0.0, 1.0},
+      {0.0, 0.0, 0.4, 19.9, 1.0, 3.2, 3.0},    {0.0, 0.0, -0.4, -4.9, 1.0, -3.2, -3.0},
   };
   std::vector<double> state, action;
   for (const auto& c : cases) {
@@ -806,15 +855,33 @@ TEST(GradientBestResponse, SeveralSemanticsTrainEveryInitialisationUnderEach) {
   EXPECT_NE(by_semantics[0], by_semantics[1]) << "the test needs semantics that train apart";
 }
 
+// Passes requests on to another oracle and records the warm start of each (the BRs train
+// one after the other: parallel_best_responses is off where it is used).
+class WarmStartRecorder final : public trainers::BestResponseOracle {
+ public:
+  explicit WarmStartRecorder(const trainers::BestResponseOracle& inner) : inner_(inner) {}
+  std::string name() const override { return inner_.name(); }
+  trainers::BestResponse train(const trainers::BrRequest& request) const override {
+    offered[request.role == trainers::Role::kEgo ? 0 : 1].push_back(request.warm_start);
+    return inner_.train(request);
+  }
+  mutable std::vector<std::optional<policies::LstmStack>> offered[2];  // ego, opp
+
+ private:
+  const trainers::BestResponseOracle& inner_;
+};
+
 // With keep_restarts 2 each iteration appends the BR and its best runner-up, and the
 // restricted game, cached and grown one iteration at a time, equals the payoffs of the
-// whole populations evaluated at once.
+// whole populations evaluated at once. The warm start offered is the previous BR, not
+// the runner-up appended after it.
 TEST(StlFspProblem, KeptRestartsJoinThePopulationAndTheRestrictedGame) {
   const envs::Scenario s = shipped_scenario("vehicles");
   trainers::GradientBrOptions br = one_restart(2);
   br.hidden = 8;
   br.restarts = 3;
-  const trainers::GradientBestResponse oracle(br);
+  const trainers::GradientBestResponse gradient(br);
+  const WarmStartRecorder oracle(gradient);
   trainers::StlFspOptions options{1, 5, false, br.hidden, torch::kFloat};
   options.keep_restarts = 2;
   trainers::StlFspProblem problem(s, oracle, options, "");
@@ -825,6 +892,18 @@ TEST(StlFspProblem, KeptRestartsJoinThePopulationAndTheRestrictedGame) {
     for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
       const auto& pop = problem.population(role);
       ASSERT_EQ(pop.size(), n + 2);
+      const auto& offered = oracle.offered[role == trainers::Role::kEgo ? 0 : 1];
+      ASSERT_EQ(offered.size(), static_cast<size_t>(k + 1));
+      if (k == 0) {
+        EXPECT_FALSE(offered[0].has_value()) << "no warm start before the first BR";
+      } else {
+        ASSERT_TRUE(offered[k].has_value());
+        const size_t previous = n - 2;  // the BR of iteration k - 1; n - 1 is its runner-up
+        for (size_t i = 0; i < 4; ++i) {
+          EXPECT_TRUE(torch::equal(offered[k]->parameters()[i], pop[previous].parameters()[i]))
+              << "iteration " << k << ", parameter " << i;
+        }
+      }
       const trainers::BestResponse& last = problem.last_best_response(role);
       for (size_t i = 0; i < 4; ++i) {
         EXPECT_TRUE(torch::equal(pop[n].parameters()[i], last.policy.parameters()[i]));

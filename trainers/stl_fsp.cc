@@ -169,6 +169,12 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
                         weights);
 }
 
+const policies::LstmStack& StlFspProblem::previous_best_response(Role role) const {
+  const auto& pop = population(role);
+  const size_t added = options_.keep_restarts;  // members per iteration
+  return pop.size() > added ? pop[pop.size() - added] : pop.front();
+}
+
 void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                                        const std::vector<double>& opp_weights, int iteration) {
   (void)iteration;  // the populations' sizes say where the new members go
@@ -181,14 +187,14 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                     Role::kEgo,
                     &opp_avg,
                     derived_seed(options_.seed, index, Role::kEgo),
-                    ego_.back(),
+                    previous_best_response(Role::kEgo),
                     progress_};
   BrRequest opp_req{&scenario_,
                     options_.init,
                     Role::kOpp,
                     &ego_avg,
                     derived_seed(options_.seed, index, Role::kOpp),
-                    opp_.back(),
+                    previous_best_response(Role::kOpp),
                     progress_};
   if (options_.warm_from_best_member) {
     auto members = [this](Role role, const std::vector<double>& other_weights) {

@@ -80,6 +80,9 @@ class StlFspProblem final : public FspProblem {
   const std::vector<policies::LstmStack>& population(Role role) const {
     return role == Role::kEgo ? ego_ : opp_;
   }
+  // The role's BR of the last iteration, the first of the members it added (its kept
+  // runners-up follow it), or the initial policy before the first iteration.
+  const policies::LstmStack& previous_best_response(Role role) const;
   // The two BRs of the last iteration (training curve, diagnostics, budget), for logs.
   const BestResponse& last_best_response(Role role) const {
     return role == Role::kEgo ? last_ego_ : last_opp_;
