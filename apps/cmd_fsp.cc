@@ -274,11 +274,12 @@ class Progress {
 };
 
 // RUN/training/<role>_<k>.csv: the training log of the BR added at population slot k
-// (per epoch for grad, per update for PPO): the best value so far and any diagnostics.
+// (per epoch for grad, per update for PPO): the best value so far and any diagnostics,
+// beside the BR's whole training cost (the same on every row).
 void write_training_log(const std::string& dir, const trainers::BestResponse& br, Role role,
                         size_t index) {
   std::ostringstream out;
-  out << "step,best_value,simulated_steps";
+  out << "step,best_value,br_total_simulated_steps";
   for (const auto& [name, values] : br.diagnostics) out << "," << name;
   out << "\n";
   char cell[64];
