@@ -54,7 +54,7 @@ expect_error informed_br_run "is not a started run (no state.json)" \
 # Python scripts: argparse help, and input checked before anything is written.
 for s in benchmarks/plot_exploitability.py benchmarks/exploitability_table.py \
          benchmarks/compare_at_steps.py benchmarks/table1.py scripts/plot_run.py \
-         scripts/plot_eval.py scripts/make_pursuer.py; do
+         scripts/plot_eval.py scripts/make_pursuer.py scripts/trajectory_ranges.py; do
   expect_help "$s" "usage: $(basename "$s")" "$py" "$src/$s" --help
 done
 expect_error plot_exploitability_no_method "required: --method" \
@@ -132,6 +132,24 @@ expect_error exploitability_table_check_missing "exploit_none.json does not exis
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_none.json
 expect_error exploitability_table_check_path "--check names a file in each run folder" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check ../x.json
+# trajectory_ranges.py: min, max and the share outside a bound, per player; bad bounds and
+# unknown columns are named.
+printf '%s\n' "sample,opponent,ego_component,opp_component,rho,t,player,x,delta,a0" \
+  "0,0,0,0,0.1,0,ego,1.0,0.0,0.5" "0,0,0,0,0.1,1,ego,2.0,0.5,0.5" \
+  "0,0,0,0,0.1,2,ego,3.0,0.41890001,0.5" "0,0,0,0,0.1,3,ego,4.0,-0.6,0.5" \
+  "0,0,0,0,0.1,0,opp,0.0,0.1,0.5" > "$tmp/traj.csv"
+if ! "$py" "$src/scripts/trajectory_ranges.py" "$tmp/traj.csv" --bound delta=-0.4189,0.4189 \
+     > "$tmp/out" 2>&1 || ! grep -qF "| ego | delta | -0.6000 | 0.5000 | 50.0% |" "$tmp/out" ||
+   ! grep -qF "| ego | x | 1.0000 | 4.0000 |  |" "$tmp/out" ||
+   ! grep -qF "| opp | delta | 0.1000 | 0.1000 | 0.0% |" "$tmp/out" || grep -qF "a0" "$tmp/out"; then
+  echo "FAIL trajectory_ranges:"; cat "$tmp/out"; fail=1
+fi
+expect_error trajectory_ranges_bound "--bound wants NAME=LO,HI, not 'delta'" \
+  "$py" "$src/scripts/trajectory_ranges.py" "$tmp/traj.csv" --bound delta
+expect_error trajectory_ranges_column "--bound names psi, not a state column" \
+  "$py" "$src/scripts/trajectory_ranges.py" "$tmp/traj.csv" --bound psi=0,1
+expect_error trajectory_ranges_missing "$tmp/none.csv does not exist" \
+  "$py" "$src/scripts/trajectory_ranges.py" "$tmp/none.csv"
 # compare_at_steps.py: a run that never reaches the other's budget is named.
 expect_error compare_at_steps_short "never reaches" \
   "$py" "$src/benchmarks/compare_at_steps.py" "$tmp/stale" "$tmp/big"
