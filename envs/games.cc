@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <limits>
 #include <map>
 #include <mutex>
 #include <set>
@@ -109,16 +108,16 @@ namespace {
 
 at::Tensor vehicle_step_tensor_ops(const at::Tensor& state, const at::Tensor& action,
                                    const VehicleParams& p, double dt) {
+  const at::Tensor x = state.select(1, 0), y = state.select(1, 1);
   const at::Tensor delta = state.select(1, 2), v = state.select(1, 3), psi = state.select(1, 4);
-  const at::Tensor derivative =
-      at::stack({v * at::cos(psi), v * at::sin(psi), f_steer(delta, action.select(1, 0), p),
-                 f_acc(v, action.select(1, 1), p), v * at::tan(delta) / p.wheelbase},
-                1);  // [B, 5]
-  // delta and v saturate at their bounds within the step (envs/vehicles.h).
-  const double inf = std::numeric_limits<double>::infinity();
-  const at::Tensor lo = at::tensor({-inf, -inf, p.steer_min, p.v_min, -inf}, state.options());
-  const at::Tensor hi = at::tensor({inf, inf, p.steer_max, p.v_max, inf}, state.options());
-  return at::clamp(state + dt * derivative, lo, hi);
+  // Explicit Euler, with delta and v saturated at their bounds within the step
+  // (envs/vehicles.h).
+  return at::stack(
+      {x + dt * (v * at::cos(psi)), y + dt * (v * at::sin(psi)),
+       at::clamp(delta + dt * f_steer(delta, action.select(1, 0), p), p.steer_min, p.steer_max),
+       at::clamp(v + dt * f_acc(v, action.select(1, 1), p), p.v_min, p.v_max),
+       psi + dt * (v * at::tan(delta) / p.wheelbase)},
+      1);  // [B, 5]
 }
 
 // The fused step: the ~40 ops above as one autograd node, with the derivatives those ops
