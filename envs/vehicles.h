@@ -35,9 +35,9 @@ at::Tensor f_steer(const at::Tensor& delta, const at::Tensor& v_delta, const Veh
 // CommonRoad acceleration constraint, elementwise on tensors.
 at::Tensor f_acc(const at::Tensor& v, const at::Tensor& a_long, const VehicleParams& p);
 // One step of one vehicle (explicit Euler, delta and v saturated at their bounds, as
-// above): [B, 5], [B, 2] -> [B, 5]. On CPU it is one fused
-// autograd node with hand-written derivatives (those the tensor ops give); elsewhere, or
-// under a ScopedTensorOpFallback (stlgame/fused.h), the tensor ops of f_steer / f_acc.
+// above): [B, 5], [B, 2] -> [B, 5]. On CPU it is one fused autograd node with hand-written
+// derivatives (those the tensor ops give); elsewhere, or under a ScopedTensorOpFallback
+// (stlgame/fused.h), the tensor ops of f_steer / f_acc and the clamps.
 at::Tensor vehicle_step(const at::Tensor& state, const at::Tensor& action, const VehicleParams& p,
                         double dt);
 
