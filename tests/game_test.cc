@@ -261,7 +261,8 @@ envs::Scenario short_scenario(const std::string& name, int horizon) {
   // The spec's windows [0,49] shrink to the trace, [0, horizon - 1], which the scenario
   // requires of them.
   const std::string window = "[0," + std::to_string(horizon - 1) + "]";
-  for (size_t w = text.find("[0,49]"); w != std::string::npos; w = text.find("[0,49]", w)) {
+  for (size_t w = text.find("[0,49]"); w != std::string::npos;
+       w = text.find("[0,49]", w + window.size())) {
     text.replace(w, 6, window);
   }
   return envs::parse_scenario(text, name);

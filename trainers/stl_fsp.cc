@@ -169,10 +169,11 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
                         weights);
 }
 
-const policies::LstmStack& StlFspProblem::previous_best_response(Role role) const {
+std::optional<policies::LstmStack> StlFspProblem::previous_best_response(Role role) const {
   const auto& pop = population(role);
-  const size_t added = options_.keep_restarts;  // members per iteration
-  return pop.size() > added ? pop[pop.size() - added] : pop.front();
+  const size_t added = options_.keep_restarts;  // members per iteration, after pi_0
+  if (pop.size() <= added) return std::nullopt;
+  return pop[pop.size() - added];
 }
 
 void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
@@ -206,8 +207,6 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
     };
     ego_req.warm_start = members(Role::kEgo, opp_weights);
     opp_req.warm_start = members(Role::kOpp, ego_weights);
-  } else if (iteration == 0) {
-    ego_req.warm_start.reset(), opp_req.warm_start.reset();
   }
 
   auto [ego_br, opp_br] =

@@ -8,6 +8,7 @@
 // role), so a resumed run retrains an interrupted iteration exactly as it was.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -81,8 +82,8 @@ class StlFspProblem final : public FspProblem {
     return role == Role::kEgo ? ego_ : opp_;
   }
   // The role's BR of the last iteration, the first of the members it added (its kept
-  // runners-up follow it), or the initial policy before the first iteration.
-  const policies::LstmStack& previous_best_response(Role role) const;
+  // runners-up follow it); none before the first iteration.
+  std::optional<policies::LstmStack> previous_best_response(Role role) const;
   // The two BRs of the last iteration (training curve, diagnostics, budget), for logs.
   const BestResponse& last_best_response(Role role) const {
     return role == Role::kEgo ? last_ego_ : last_opp_;
