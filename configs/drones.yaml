@@ -8,8 +8,8 @@ action_bounds:     # [theta (roll), phi (pitch), tau (thrust)]
   low: [-0.5236, -0.5236, -0.15]
   high: [0.5236, 0.5236, 0.15]
 observation_scale: [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
-d_min: 0.2
-regions:
+d_min: 0.2         # m; the spec names it (d_min^2)
+regions:          # drawn in plots; the spec below is the task
   goal: {type: box, low: [1.5, 1.5, 0.0], high: [2.5, 2.5, 0.5]}
   unsafe: {type: box, low: [0.0, 0.0, 0.0], high: [1.0, 1.0, 2.0]}
   zone1: {type: box, low: [-1.0, -3.0, 1.0], high: [1.0, 3.0, 5.0]}
@@ -28,6 +28,6 @@ spec: >
                    and ego_z >= 0 and ego_z <= 0.5)
   and always[0,49](not(ego_x >= 0 and ego_x <= 1 and ego_y >= 0 and ego_y <= 1
                        and ego_z >= 0 and ego_z <= 2)
-                   and (ego_x - opp_x)^2 + (ego_y - opp_y)^2 + (ego_z - opp_z)^2 >= 0.04)
+                   and (ego_x - opp_x)^2 + (ego_y - opp_y)^2 + (ego_z - opp_z)^2 >= d_min^2)
   and always[0,49]((ego_x >= -1 and ego_x <= 1) -> (ego_z >= 1 and ego_z <= 5))
   and always[0,49]((ego_x >= 1 and ego_x <= 3) -> (ego_z >= 0 and ego_z <= 3))

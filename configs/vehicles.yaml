@@ -18,7 +18,7 @@ action_bounds:           # the policy's bounds, [v_delta, a_long]; f_steer/f_acc
   low: [-3.2, -3.0]
   high: [3.2, 3.0]
 observation_scale: [1.0, 1.0, 0.42, 2.0, 3.14]   # policy inputs are state / scale
-d_min: 0.2
+d_min: 0.2             # m; the spec names it (d_min^2)
 regions:                 # drawn in plots; the spec below is the task
   intermediate_goal: {type: box, low: [0.0, -1.0], high: [0.9, -0.5]}
   final_goal: {type: box, low: [0.2, 0.8], high: [0.7, 1.2]}
@@ -35,4 +35,4 @@ spec: >
   eventually[0,49](ego_x >= 0.0 and ego_x <= 0.9 and ego_y >= -1.0 and ego_y <= -0.5)
   and eventually[0,49](ego_x >= 0.2 and ego_x <= 0.7 and ego_y >= 0.8 and ego_y <= 1.2)
   and always[0,49](not(sqrt(ego_x^2 + ego_y^2) <= 0.4))
-  and always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= 0.04)
+  and always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= d_min^2)

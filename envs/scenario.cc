@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
 
 #include "stlgame/error.h"
@@ -43,6 +44,37 @@ Region read_region(const std::string& name, const YAML::Node& node) {
   }
   m.finish();
   return r;
+}
+
+// The optional `constants` mapping, name: number, which the spec may use like d_min. A name
+// must be one a spec can spell and must not hide a signal of the game or d_min.
+std::map<std::string, double> read_constants(const YAML::Node& node, const Game& game) {
+  std::map<std::string, double> constants;
+  if (!node || node.IsNull()) return constants;  // absent or empty
+  if (!node.IsMap()) throw UserError("'constants' must be a mapping of name: number");
+  io::YamlMap m(node, "constants");
+  const auto signals = game.signal_names();
+  for (const auto& kv : node) {
+    const std::string name = io::scalar_key(kv.first, "constants");
+    const std::string where = m.key_path(name);
+    if (!stl::is_valid_signal_name(name)) {
+      throw UserError("'" + where +
+                      "' is not a name a spec can use (letters, digits, '_' and '.', " +
+                      "not starting with a digit, not a reserved word)");
+    }
+    if (name == "d_min") {
+      throw UserError("'" + where + "' would hide the scenario's own 'd_min'; set 'd_min' instead");
+    }
+    if (std::find(signals.begin(), signals.end(), name) != signals.end()) {
+      throw UserError("'" + where + "' would hide the signal '" + name + "' of game '" +
+                      game.name() + "'");
+    }
+    const double value = m.number(name);
+    if (!std::isfinite(value)) throw UserError("'" + where + "' must be a finite number");
+    constants.emplace(name, value);
+  }
+  m.finish();
+  return constants;
 }
 
 }  // namespace
@@ -88,7 +120,9 @@ Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& 
     s.observation_scale.assign(n, 1.0);
   }
   s.d_min = m.number("d_min");
-  if (!(s.d_min >= 0)) throw UserError("'d_min' must be >= 0");
+  if (!(s.d_min >= 0 && std::isfinite(s.d_min))) throw UserError("'d_min' must be >= 0");
+  s.spec_constants = read_constants(m.node("constants"), *s.game);
+  s.spec_constants.emplace("d_min", s.d_min);
 
   const YAML::Node regions = m.node("regions");
   if (regions && !regions.IsMap()) throw UserError("'regions' must be a mapping of name: region");
@@ -113,7 +147,7 @@ Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& 
 
   s.spec_text = m.string("spec");
   try {
-    s.spec = stl::parse_formula(s.spec_text);
+    s.spec = stl::parse_formula(s.spec_text, s.spec_constants);
   } catch (const SpecSyntaxError& e) {
     throw UserError("'spec': " + std::string(e.what()));  // naming_source adds the file
   }

@@ -1,11 +1,13 @@
 // A scenario: one game instance, read from a YAML file (configs/vehicles.yaml,
 // configs/drones.yaml). It holds the dynamics parameters, action bounds, regions, d_min,
 // horizon, the initial-condition pairs and the spec as STL text, compiled by the parser.
-// Changing the task means editing the file, not recompiling.
+// The spec may name d_min and the file's own `constants` in place of numbers. Changing
+// the task means editing the file, not recompiling.
 #pragma once
 
 #include <ATen/core/Tensor.h>
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -38,6 +40,8 @@ struct Scenario {
   std::vector<double> action_low, action_high;  // policy action bounds, m each
   std::vector<double> observation_scale;        // n; observations are state / scale
   double d_min = 0.2;
+  // The named numbers the spec may use: d_min and the optional `constants` mapping.
+  std::map<std::string, double> spec_constants;
   std::vector<Region> regions;
   std::vector<InitialCondition> initial_conditions;
   std::string spec_text;

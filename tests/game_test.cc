@@ -215,6 +215,39 @@ TEST(Scenario, DroneSpecMatchesHandWrittenEvaluation) {
   EXPECT_GT(std::abs(reach - safe), 0.05);
 }
 
+// The spec reads the scenario's d_min and its `constants` by name, so editing d_min changes
+// the task (the shipped specs use d_min^2), and a name that is neither stays an error.
+TEST(Scenario, SpecReadsDminAndConstantsByName) {
+  for (const char* game : {"vehicles", "drones"}) {
+    EXPECT_NE(scenario_text(game).find(">= d_min^2)"), std::string::npos) << game;
+    EXPECT_EQ(shipped_scenario(game).spec_constants.at("d_min"), 0.2) << game;
+  }
+  std::string text = scenario_text("vehicles");
+  text = text.substr(0, text.find("spec: >"));
+  const std::string spec =
+      "constants: {margin: 0.1}\n"
+      "spec: always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= d_min^2 + margin)\n";
+  auto ego = torch::zeros({1, 50, 5}, torch::kDouble),
+       opp = torch::zeros({1, 50, 5}, torch::kDouble);
+  opp.select(2, 0).fill_(0.6);
+  opp.select(2, 1).fill_(0.8);
+  opp[0][7][0] = 0.3;  // the closest sample: 0.09 + 0.64 = 0.73
+  for (const double d_min : {0.2, 0.5}) {
+    std::string t = text;
+    t.replace(t.find("d_min: 0.2"), 10, "d_min: " + std::to_string(d_min));
+    const envs::Scenario s = envs::parse_scenario(t + spec, "constants.yaml");
+    const double rho = stl::robustness(s.spec, s.game->signals(ego, opp)).rho.item<double>();
+    EXPECT_NEAR(rho, 0.73 - d_min * d_min - 0.1, 1e-12) << "d_min " << d_min;
+  }
+  // Without the constants mapping, 'margin' is an unknown signal.
+  try {
+    envs::parse_scenario(text + spec.substr(spec.find("spec:")), "constants.yaml");
+    ADD_FAILURE() << "an undefined constant was accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown signal 'margin'"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Scenario, BadConfigsNameTheField) {
   const std::string good = scenario_text("vehicles");
   auto expect_error = [](const std::string& text, const std::string& fragment) {
@@ -246,6 +279,14 @@ TEST(Scenario, BadConfigsNameTheField) {
   expect_error(replace("and always[0,49]((ego_x - opp_x)", "and always[50,60]((ego_x - opp_x)"),
                "raise 'horizon' to 61");
   expect_error(replace("game: vehicles", "game: boats"), "unknown game 'boats'");
+  expect_error(good + "constants: {ego_x: 1}\n",
+               "'constants.ego_x' would hide the signal 'ego_x' of game 'vehicles'");
+  expect_error(good + "constants: {d_min: 1}\n", "'constants.d_min' would hide the scenario's own");
+  expect_error(good + "constants: {always: 1}\n",
+               "'constants.always' is not a name a spec can use");
+  expect_error(good + "constants: {k: fast}\n", "'constants.k' must be a number");
+  expect_error(good + "constants: [1, 2]\n", "'constants' must be a mapping of name: number");
+  expect_error(replace("d_min: 0.2", "d_min: -0.2"), "'d_min' must be >= 0");
   expect_error("", "empty");
   expect_error("name: [unclosed\n", "YAML syntax error");
   const envs::Scenario s = envs::parse_scenario(good, "good.yaml");

@@ -27,7 +27,7 @@ inline envs::Scenario shipped_scenario(const std::string& name) {
 inline envs::Scenario pursuit_scenario() {
   std::string text = scenario_text("vehicles");
   text = text.substr(0, text.find("spec: >")) +
-         "spec: always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= 0.04)\n";
+         "spec: always[0,49]((ego_x - opp_x)^2 + (ego_y - opp_y)^2 >= d_min^2)\n";
   return envs::parse_scenario(text, "pursuit.yaml");
 }
 

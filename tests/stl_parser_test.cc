@@ -9,6 +9,8 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <set>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -262,6 +264,38 @@ TEST(StlParserBuilder, GivesTheSameTrees) {
   expect_same("\tx\n>=\r0 ", x >= 0);
 }
 
+// Named constants (a scenario's d_min) are numbers, wherever a number may stand; every
+// other name stays a signal.
+TEST(StlParserBuilder, NamedConstantsAreNumbers) {
+  const Expr x = signal("x"), y = signal("y");
+  const SpecConstants c{{"d_min", 0.2}, {"k", 3.0}};
+  auto same = [&](const std::string& spec, const Formula& built) {
+    const Formula parsed = parse_formula(spec, c);
+    EXPECT_TRUE(equal(parsed, built))
+        << spec << "\nparsed: " << to_string(parsed) << "\nbuilt:  " << to_string(built);
+  };
+  same("(x - y)^2 >= d_min^2", pow(x - y, 2) >= pow(0.2, 2));
+  same("x ^ k > -d_min", pow(x, 3) > -0.2);
+  same("x ^ -k > 0", pow(x, -3) > 0);
+  same("x ^ k ^ 2 > 0", pow(x, 9) > 0);
+  same("always[0,5](x > k * d_min) and y < k", always(x > constant(3.0) * 0.2, {0, 5}) && y < 3);
+  EXPECT_EQ(signals(parse_formula("x > d_min and k_2 < k", c)),
+            (std::set<std::string>{"k_2", "x"}));
+  // Without the constants the same text reads signals.
+  EXPECT_EQ(signals(parse_formula("x > d_min")), (std::set<std::string>{"d_min", "x"}));
+  // A constant is not a function, and a caller's constant must be a valid, finite name.
+  try {
+    parse_formula("k(x) > 0", c);
+    ADD_FAILURE() << "k(x) parsed";
+  } catch (const SpecSyntaxError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown function 'k'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_formula("x > 0", {{"not", 1.0}}), std::invalid_argument);
+  EXPECT_THROW(parse_formula("x > 0", {{"2x", 1.0}}), std::invalid_argument);
+  EXPECT_THROW(parse_formula("x > 0", {{"c", std::numeric_limits<double>::infinity()}}),
+               std::invalid_argument);
+}
+
 // ---------------------------------------------------------------------------------
 // Precedence and associativity.
 
@@ -382,7 +416,8 @@ TEST(StlParserErrors, FormulaAndExpressionMixedUp) {
 }
 
 TEST(StlParserErrors, Exponents) {
-  expect_syntax_error("x ^ y > 0", "the exponent of '^' must be a constant number, not 'y'", 5);
+  expect_syntax_error(
+      "x ^ y > 0", "the exponent of '^' must be a constant number or a named constant, not 'y'", 5);
   expect_syntax_error("x ^ (2 + 1) > 0", "expected ')' but found '+'", 8);
   expect_syntax_error("x ^ 0 ^ -1 > 0", "not a finite number", 7);
   expect_syntax_error("x ^", "unexpected end of spec", 4);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <utility>
@@ -199,7 +200,8 @@ struct Value {
 
 class Parser {
  public:
-  explicit Parser(const std::string& spec) : spec_(spec), tokens_(Lexer(spec).run()) {}
+  Parser(const std::string& spec, const SpecConstants& constants)
+      : spec_(spec), constants_(constants), tokens_(Lexer(spec).run()) {}
 
   Formula parse() {
     const Value v = parse_iff();
@@ -570,10 +572,14 @@ class Parser {
       expect(Tok::kRParen, "')'");
     } else if (t.kind == Tok::kNumber) {
       value = advance().number;
+    } else if (const double* named = constant_named(t)) {
+      advance();
+      value = *named;
     } else if (t.kind == Tok::kEnd) {
       fail("unexpected end of spec, expected an exponent", t.column);
     } else {
-      fail("the exponent of '^' must be a constant number, not " + describe(t), t.column);
+      fail("the exponent of '^' must be a constant number or a named constant, not " + describe(t),
+           t.column);
     }
     if (peek().kind == Tok::kCaret) {
       const int op = advance().column;
@@ -647,10 +653,21 @@ class Parser {
     }
     if (is_reserved(t.text)) fail("expected an operand but found '" + t.text + "'", t.column);
     if (call) fail("unknown function '" + t.text + "'", t.column);
+    if (const double* named = constant_named(t)) {
+      return expr_value(constant(*named), t.column, 1, t.column);
+    }
     return expr_value(signal(t.text), t.column, 1, t.column);
   }
 
+  // The value of the named constant `t` spells, or null if it is not one.
+  const double* constant_named(const Token& t) const {
+    if (t.kind != Tok::kIdent) return nullptr;
+    const auto it = constants_.find(t.text);
+    return it == constants_.end() ? nullptr : &it->second;
+  }
+
   const std::string& spec_;
+  const SpecConstants& constants_;
   std::vector<Token> tokens_;
   size_t pos_ = 0;
   int nesting_ = 0;
@@ -662,7 +679,17 @@ class Parser {
 
 }  // namespace
 
-Formula parse_formula(const std::string& spec) { return Parser(spec).parse(); }
+Formula parse_formula(const std::string& spec, const SpecConstants& constants) {
+  for (const auto& [name, value] : constants) {
+    if (!is_valid_signal_name(name)) {
+      throw std::invalid_argument("spec constant '" + name + "' is not a valid name");
+    }
+    if (!std::isfinite(value)) {
+      throw std::invalid_argument("spec constant '" + name + "' is not a finite number");
+    }
+  }
+  return Parser(spec, constants).parse();
+}
 
 bool is_valid_signal_name(const std::string& name) {
   if (name.empty() || !is_ident_start(name[0])) return false;
