@@ -5,8 +5,11 @@
 #include <CLI/CLI.hpp>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include "apps/commands.h"
 #include "stlgame/error.h"
@@ -24,7 +27,35 @@ struct StlArgs {
   std::string semantics = "hard";
   double temperature = 10.0;
   bool all = false;
+  std::vector<std::string> constants;  // NAME=VALUE
 };
+
+// --const NAME=VALUE, as a scenario's d_min or `constants` (docs/fsp.md): the spec may
+// use NAME as that number.
+stl::SpecConstants parse_constants(const std::vector<std::string>& given) {
+  stl::SpecConstants constants;
+  for (const std::string& item : given) {
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos) {
+      throw UserError("--const '" + item + "' must be NAME=VALUE, e.g. --const d_min=0.2");
+    }
+    const std::string name = item.substr(0, eq), text = item.substr(eq + 1);
+    if (!stl::is_valid_signal_name(name)) {
+      throw UserError("--const '" + item + "': '" + name +
+                      "' is not a name a spec can use (letters, digits, '_' and '.', not "
+                      "starting with a digit, not a reserved word)");
+    }
+    char* end = nullptr;
+    const double value = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0' || !std::isfinite(value)) {
+      throw UserError("--const '" + item + "': '" + text + "' is not a finite number");
+    }
+    if (!constants.emplace(name, value).second) {
+      throw UserError("--const '" + name + "' is given twice");
+    }
+  }
+  return constants;
+}
 
 void print_value(double v) {
   if (std::isinf(v)) {
@@ -37,8 +68,15 @@ void print_value(double v) {
 void run_stl(const StlArgs& args) {
   // Validate everything before evaluating anything.
   const stl::Semantics semantics = stl::parse_semantics(args.semantics);
-  const stl::Formula formula = stl::parse_formula(args.spec);
+  const stl::SpecConstants constants = parse_constants(args.constants);
+  const stl::Formula formula = stl::parse_formula(args.spec, constants);
   const io::TraceTable table = io::read_trace_csv(args.trace);
+  for (const auto& column : table.names) {
+    if (constants.count(column)) {
+      throw UserError("--const '" + column + "' would hide the signal '" + column + "' of " +
+                      args.trace);
+    }
+  }
   stl::SignalMap signals;
   const int64_t length = static_cast<int64_t>(table.length());
   for (size_t i = 0; i < table.names.size(); ++i) {
@@ -93,6 +131,9 @@ void register_stl_command(CLI::App& app) {
   cmd->add_option("--semantics", args->semantics, "hard | lse")->capture_default_str();
   cmd->add_option("--temperature", args->temperature, "LSE temperature k (> 0)")
       ->capture_default_str();
+  cmd->add_option("--const", args->constants,
+                  "NAME=VALUE: the spec may use NAME as that number (repeat for several), "
+                  "e.g. --const d_min=0.2 for a scenario's spec");
   cmd->add_flag("--all", args->all, "print rho at every sample t = 0..T-1, one per line");
   cmd->callback([args]() { run_stl(*args); });
 }

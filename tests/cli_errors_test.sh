@@ -103,6 +103,16 @@ expected=$'-0.25\n1\n-inf'
 out=$("$bin" stl --spec "always(x > -1) and F[0,1](y >= 2)" --trace "$tmp/good.csv")
 [ "$out" = "0" ] || { echo "FAIL rho: got $out, expected 0"; fail=1; }
 "$bin" stl --help | grep -q -- "--spec" || { echo "FAIL --help"; fail=1; }
+# Named constants, as a scenario's d_min: the same spec with c = 1 spelled out.
+out=$("$bin" stl --spec "always(x > c - 2) and F[0,1](y >= 2 * c)" --const c=1 --trace "$tmp/good.csv")
+[ "$out" = "0" ] || { echo "FAIL --const: got $out, expected 0"; fail=1; }
+out=$("$bin" stl --spec "F[0,1](y >= k^2)" --const k=2 --const c=1 --trace "$tmp/good.csv")
+[ "$out" = "-2" ] || { echo "FAIL --const exponent: got $out, expected -2"; fail=1; }
+expect_error const_form "must be NAME=VALUE" stl --spec "x > c" --const c --trace "$tmp/good.csv"
+expect_error const_value "'abc' is not a finite number" stl --spec "x > c" --const c=abc --trace "$tmp/good.csv"
+expect_error const_name "is not a name a spec can use" stl --spec "x > 0" --const not=1 --trace "$tmp/good.csv"
+expect_error const_hides "would hide the signal 'x'" stl --spec "x > 0" --const x=1 --trace "$tmp/good.csv"
+expect_error const_twice "given twice" stl --spec "x > c" --const c=1 --const c=2 --trace "$tmp/good.csv"
 # export / eval / br (issue 5): refused clearly, nothing written.
 "$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 2 --epochs 1 --restarts 1 \
   --hidden 4 --plot-samples 0 --no-plots --out "$tmp/run1" >/dev/null 2>&1 || { echo "FAIL: tiny run"; fail=1; }
