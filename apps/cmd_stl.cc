@@ -41,9 +41,8 @@ stl::SpecConstants parse_constants(const std::vector<std::string>& given) {
     }
     const std::string name = item.substr(0, eq), text = item.substr(eq + 1);
     if (!stl::is_valid_signal_name(name)) {
-      throw UserError("--const '" + item + "': '" + name +
-                      "' is not a name a spec can use (letters, digits, '_' and '.', not "
-                      "starting with a digit, not a reserved word)");
+      throw UserError("--const '" + item + "': '" + name + "' is not a name a spec can use (" +
+                      stl::kSignalNameRule + ")");
     }
     char* end = nullptr;
     const double value = std::strtod(text.c_str(), &end);

@@ -58,9 +58,8 @@ std::map<std::string, double> read_constants(const YAML::Node& node, const Game&
     const std::string name = io::scalar_key(kv.first, "constants");
     const std::string where = m.key_path(name);
     if (!stl::is_valid_signal_name(name)) {
-      throw UserError("'" + where +
-                      "' is not a name a spec can use (letters, digits, '_' and '.', " +
-                      "not starting with a digit, not a reserved word)");
+      throw UserError("'" + where + "' is not a name a spec can use (" + stl::kSignalNameRule +
+                      ")");
     }
     if (name == "d_min") {
       throw UserError("'" + where + "' would hide the scenario's own 'd_min'; set 'd_min' instead");

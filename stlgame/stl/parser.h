@@ -48,4 +48,8 @@ Formula parse_formula(const std::string& spec, const SpecConstants& constants = 
 // True if `name` can be written in a spec as a signal: an identifier, not a reserved word.
 bool is_valid_signal_name(const std::string& name);
 
+// The rule is_valid_signal_name checks, for error messages.
+inline constexpr const char* kSignalNameRule =
+    "letters, digits, '_' and '.', not starting with a digit, not a reserved word";
+
 }  // namespace stlgame::stl
