@@ -48,8 +48,8 @@ Region read_region(const std::string& name, const YAML::Node& node) {
 
 // The optional `constants` mapping, name: number, which the spec may use like d_min. A name
 // must be one a spec can spell and must not hide a signal of the game or d_min.
-std::map<std::string, double> read_constants(const YAML::Node& node, const Game& game) {
-  std::map<std::string, double> constants;
+stl::SpecConstants read_constants(const YAML::Node& node, const Game& game) {
+  stl::SpecConstants constants;
   if (!node || node.IsNull()) return constants;  // absent or empty
   if (!node.IsMap()) throw UserError("'constants' must be a mapping of name: number");
   io::YamlMap m(node, "constants");

@@ -7,13 +7,13 @@
 
 #include <ATen/core/Tensor.h>
 
-#include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "envs/game.h"
 #include "stlgame/stl/formula.h"
+#include "stlgame/stl/parser.h"
 
 namespace stlgame::envs {
 
@@ -41,7 +41,7 @@ struct Scenario {
   std::vector<double> observation_scale;        // n; observations are state / scale
   double d_min = 0.2;
   // The named numbers the spec may use: d_min and the optional `constants` mapping.
-  std::map<std::string, double> spec_constants;
+  stl::SpecConstants spec_constants;
   std::vector<Region> regions;
   std::vector<InitialCondition> initial_conditions;
   std::string spec_text;
