@@ -333,7 +333,9 @@ TEST(Rollout, GradientsThroughBothPoliciesMatchFiniteDifferences) {
     ego.set_requires_grad(true);
     loss(ego).backward();
     std::mt19937 rng(5);
-    int checked = 0;
+    // Differences of 0 would match a missing gradient path too: half at least must not be 0.
+    int informative = 0;
+    ASSERT_GE(ego.parameters().size(), 4u);
     for (size_t pi = 0; pi < 4; ++pi) {
       at::Tensor p = ego.parameters()[pi];
       const at::Tensor grad = p.grad().clone();
@@ -346,10 +348,10 @@ TEST(Rollout, GradientsThroughBothPoliciesMatchFiniteDifferences) {
         const double fd = (loss(plus).item<double>() - loss(minus).item<double>()) / (2 * eps);
         EXPECT_NEAR(grad.view({-1})[i].item<double>(), fd, 1e-5 * std::max(1.0, std::abs(fd)))
             << "parameter " << pi << " element " << i;
-        ++checked;
+        if (std::abs(fd) > 1e-3) ++informative;
       }
     }
-    EXPECT_EQ(checked, 24);
+    EXPECT_GE(informative, 12) << "of 24 differences above 1e-3";  // 16 vehicles, 22 drones
   }
 }
 

@@ -297,8 +297,7 @@ TEST(Robustness, UntilIsTheNonStrictUntilOfThePaper) {
 void check_gradients(Semantics semantics, double temperature, uint32_t seed) {
   RandomFormulas gen(/*bound=*/6);
   gen.rng.seed(seed);
-  std::mt19937 rng(seed + 1);
-  std::normal_distribution<double> normal;
+  torch::manual_seed(seed);  // the traces and weights, whatever ran before in the process
   int checked = 0;
   for (int trial = 0; trial < 40; ++trial) {
     const int64_t B = 2, T = 12;
@@ -346,6 +345,7 @@ TEST(Robustness, GradientsMatchFiniteDifferencesUnderHard) {
 
 TEST(Robustness, Float32AgreesWithFloat64) {
   RandomFormulas gen(/*bound=*/8);
+  torch::manual_seed(23);
   for (int trial = 0; trial < 30; ++trial) {
     const Formula f = gen.make(3);
     at::Tensor x = torch::randn({4, 30}, torch::kDouble), y = torch::randn({4, 30}, torch::kDouble);

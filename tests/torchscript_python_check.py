@@ -1,10 +1,11 @@
 #!/usr/bin/python3
-"""Loads an exported policy with torch.jit.load (no stlgame code), rolls it through the
-episodes of a `stlgame eval --trajectories` CSV (observation at step t = [ego state_t,
-opponent state_t], unscaled, the documented layout), prints the actions of episode 0 and
-exits 1 unless every action equals the C++ one to 1e-6.
+"""Loads a TorchScript policy with torch.jit.load (no stlgame code), rolls it through the
+episodes of a `stlgame eval --trajectories` CSV (observation at step t = [own state_t,
+other's state_t], unscaled, the documented layout), prints the actions of episode 0 and
+exits 1 unless every action equals the C++ one to 1e-6. The policy plays the ego, or with
+`--role opp` the opponent.
 
-Usage: torchscript_python_check.py EGO.pt TRAJECTORIES.csv
+Usage: torchscript_python_check.py POLICY.pt TRAJECTORIES.csv [--role ego|opp]
 """
 import csv
 import sys
@@ -13,10 +14,15 @@ import torch
 
 
 def main():
-    if len(sys.argv) != 3:
-        sys.exit("usage: torchscript_python_check.py EGO.pt TRAJECTORIES.csv")
-    m = torch.jit.load(sys.argv[1])
-    with open(sys.argv[2], newline="") as f:
+    args = sys.argv[1:]
+    role = "ego"
+    if len(args) == 4 and args[2] == "--role" and args[3] in ("ego", "opp"):
+        role = args[3]
+        args = args[:2]
+    if len(args) != 2:
+        sys.exit("usage: torchscript_python_check.py POLICY.pt TRAJECTORIES.csv [--role ego|opp]")
+    m = torch.jit.load(args[0])
+    with open(args[1], newline="") as f:
         rows = list(csv.DictReader(f))
     n = m.obs_dim // 2
     fields = list(rows[0].keys())
@@ -27,20 +33,21 @@ def main():
     worst = 0.0
     checked = 0
     for e in episodes:
-        ego = [r for r in rows if int(r["sample"]) == e and r["player"] == "ego"]
-        opp = [r for r in rows if int(r["sample"]) == e and r["player"] == "opp"]
-        k = int(ego[0]["ego_component"])
+        other_role = "opp" if role == "ego" else "ego"
+        own = [r for r in rows if int(r["sample"]) == e and r["player"] == role]
+        other = [r for r in rows if int(r["sample"]) == e and r["player"] == other_role]
+        k = int(own[0][f"{role}_component"])
         h, c = m.initial_state(1)
-        for t in range(len(ego) - 1):
-            obs = torch.tensor([[float(ego[t][s]) for s in states] +
-                                [float(opp[t][s]) for s in states]], dtype=torch.float64)
+        for t in range(len(own) - 1):
+            obs = torch.tensor([[float(own[t][s]) for s in states] +
+                                [float(other[t][s]) for s in states]], dtype=torch.float64)
             a, h, c = m.step(k, obs, h, c)
-            want = torch.tensor([float(ego[t][x]) for x in actions], dtype=torch.float64)
+            want = torch.tensor([float(own[t][x]) for x in actions], dtype=torch.float64)
             worst = max(worst, (a[0].to(torch.float64) - want).abs().max().item())
             checked += 1
             if e == episodes[0]:
                 print(f"t={t} component={k} action=" + " ".join(f"{v:.9f}" for v in a[0].tolist()))
-    print(f"{len(episodes)} episodes, {checked} steps, max |python - C++| = {worst:.3g}")
+    print(f"{role}: {len(episodes)} episodes, {checked} steps, max |python - C++| = {worst:.3g}")
     if not worst < 1e-6:
         sys.exit(1)
 

@@ -3,7 +3,8 @@
 # exported; the C++ evaluation writes its episodes (states and actions) to a CSV, and
 # tests/torchscript_python_check.py steps the exported file with Debian's python3-torch
 # over the same observations and must print the same actions. A hand-written Python
-# pursuer (scripts/make_pursuer.py) must load in `stlgame eval` as an opponent.
+# pursuer (scripts/make_pursuer.py) must play in `stlgame eval` as an opponent, acting as
+# its Python source does.
 # Usage: torchscript_python_test.sh STLGAME SOURCE_DIR
 set -eu
 bin=$1
@@ -19,10 +20,13 @@ trap 'rm -rf "$tmp"' EXIT
   --trajectories "$tmp/traj.csv"
 /usr/bin/python3 "$src/tests/torchscript_python_check.py" "$tmp/ego.pt" "$tmp/traj.csv"
 /usr/bin/python3 "$src/scripts/make_pursuer.py" "$src/configs/vehicles.yaml" "$tmp/pursuer.pt"
+# The pursuer, played by the C++ eval, must act as its Python source does on the same
+# observations, the way the exported ego does above.
 "$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --ego "$tmp/ego.pt" \
-  --opp "$tmp/pursuer.pt" --episodes 4 --out "$tmp/eval.json"
-/usr/bin/python3 -c "import json,sys; j=json.load(open(sys.argv[1])); assert j['episodes']==4, j" \
-  "$tmp/eval.json"
+  --opp "$tmp/pursuer.pt" --episodes 4 --plot-samples 4 --trajectories "$tmp/pursuit.csv" \
+  --out "$tmp/eval.json"
+/usr/bin/python3 "$src/tests/torchscript_python_check.py" "$tmp/pursuer.pt" "$tmp/pursuit.csv" \
+  --role opp
 # eval's statistics recomputed from its own per-episode CSV: mean, population std,
 # P(rho >= 0), min, max, overall and per opponent (episode e plays opponent e mod 2).
 "$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --ego "$tmp/ego.pt" \
