@@ -80,7 +80,11 @@ assert e["grad-nashkeep"][0] != e["grad-nashkeep400"][0], e
 assert len({c for _, c in e.values()}) == 3, e
 assert e["grad"] == ("stlgame, gradient BR", "tab:blue"), e
 assert p.legend_entries(["grad-nashkeep64"])["grad-nashkeep64"][0].endswith("(nashkeep64)")
-assert p.method_label("grad-100") == "stlgame, gradient BR (100)", p.method_label("grad-100")' "$src/benchmarks"; then
+assert p.method_label("grad-100") == "stlgame, gradient BR (100)", p.method_label("grad-100")
+# No method, known or not, takes a colour of the reference curves of the authors.
+many = ["grad-nashtop", "grad-newvariant", "ppo-other"] + [f"grad-v{c}x" for c in "abcdefghijkl"]
+taken = {c for _, c in p.legend_entries(many).values()}
+assert not taken & set(p.REFERENCE_COLORS.values()), taken' "$src/benchmarks"; then
   echo "FAIL plot_exploitability legend_entries"; fail=1
 fi
 expect_error exploitability_table_missing "exploit_final.json does not exist" \
