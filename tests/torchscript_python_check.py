@@ -7,6 +7,7 @@ exits 1 unless every action equals the C++ one to 1e-6. The policy plays the ego
 
 Usage: torchscript_python_check.py POLICY.pt TRAJECTORIES.csv [--role ego|opp]
 """
+import argparse
 import csv
 import sys
 
@@ -14,15 +15,17 @@ import torch
 
 
 def main():
-    args = sys.argv[1:]
-    role = "ego"
-    if len(args) == 4 and args[2] == "--role" and args[3] in ("ego", "opp"):
-        role = args[3]
-        args = args[:2]
-    if len(args) != 2:
-        sys.exit("usage: torchscript_python_check.py POLICY.pt TRAJECTORIES.csv [--role ego|opp]")
-    m = torch.jit.load(args[0])
-    with open(args[1], newline="") as f:
+    p = argparse.ArgumentParser(prog="torchscript_python_check.py",
+                                description=__doc__.splitlines()[0])
+    p.add_argument("policy", help="TorchScript policy file (.pt)")
+    p.add_argument("trajectories", help="CSV written by `stlgame eval --trajectories`")
+    p.add_argument("--role", choices=("ego", "opp"), default="ego",
+                   help="the player whose actions the policy must reproduce (default ego)")
+    args = p.parse_args()
+    role = args.role
+    other_role = "opp" if role == "ego" else "ego"
+    m = torch.jit.load(args.policy)
+    with open(args.trajectories, newline="") as f:
         rows = list(csv.DictReader(f))
     n = m.obs_dim // 2
     fields = list(rows[0].keys())
@@ -33,7 +36,6 @@ def main():
     worst = 0.0
     checked = 0
     for e in episodes:
-        other_role = "opp" if role == "ego" else "ego"
         own = [r for r in rows if int(r["sample"]) == e and r["player"] == role]
         other = [r for r in rows if int(r["sample"]) == e and r["player"] == other_role]
         k = int(own[0][f"{role}_component"])
