@@ -16,7 +16,9 @@ import torch
 
 def main():
     p = argparse.ArgumentParser(prog="torchscript_python_check.py",
-                                description=__doc__.splitlines()[0])
+                                description="Replays the episodes of `stlgame eval "
+                                "--trajectories` through a TorchScript policy in Python; exits 1 "
+                                "unless every action matches the C++ one to 1e-6.")
     p.add_argument("policy", help="TorchScript policy file (.pt)")
     p.add_argument("trajectories", help="CSV written by `stlgame eval --trajectories`")
     p.add_argument("--role", choices=("ego", "opp"), default="ego",
