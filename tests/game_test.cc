@@ -351,7 +351,7 @@ TEST(Rollout, GradientsThroughBothPoliciesMatchFiniteDifferences) {
         if (std::abs(fd) > 1e-3) ++informative;
       }
     }
-    EXPECT_GE(informative, 12) << "of 24 differences above 1e-3";  // 16 vehicles, 22 drones
+    EXPECT_GE(informative, 12) << "of 24 differences above 1e-3";
   }
 }
 

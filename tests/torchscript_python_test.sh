@@ -23,8 +23,7 @@ trap 'rm -rf "$tmp"' EXIT
 # The pursuer, played by the C++ eval, must act as its Python source does on the same
 # observations, the way the exported ego does above.
 "$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --ego "$tmp/ego.pt" \
-  --opp "$tmp/pursuer.pt" --episodes 4 --plot-samples 4 --trajectories "$tmp/pursuit.csv" \
-  --out "$tmp/eval.json"
+  --opp "$tmp/pursuer.pt" --episodes 4 --plot-samples 4 --trajectories "$tmp/pursuit.csv"
 /usr/bin/python3 "$src/tests/torchscript_python_check.py" "$tmp/pursuer.pt" "$tmp/pursuit.csv" \
   --role opp
 # eval's statistics recomputed from its own per-episode CSV: mean, population std,
