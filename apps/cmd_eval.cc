@@ -56,7 +56,7 @@ struct PolicySource {
                                            at::TensorOptions options) const {
     if (file) return file->episode(rows, options);
     return std::make_unique<policies::LstmEpisode>(mixture->stack, rows, false, rows.size(0),
-                                                   space.low, space.high, space.obs_scale);
+                                                   space.low, space.high, space.obs);
   }
 };
 
@@ -96,10 +96,11 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
       }
       if (!same_values(theirs.action_low, scenario.action_low) ||
           !same_values(theirs.action_high, scenario.action_high) ||
-          !same_values(theirs.observation_scale, scenario.observation_scale)) {
+          !same_values(theirs.observation_scale, scenario.observation_scale) ||
+          theirs.observation_squash != scenario.observation_squash) {
         throw UserError(flag + " '" + text +
                         "': the run's scenario has other action bounds or observation scale "
-                        "than '" +
+                        "or squash than '" +
                         scenario.name + "'");
       }
       const RunSelection sel = parse_run_selection(tail, flag);

@@ -52,9 +52,9 @@ void run_export(const ExportArgs& args) {
   const auto options = at::TensorOptions().dtype(run.br.dtype);
   const policies::MixturePolicy policy = select_policy(run, role, sel, options, flag);
   const std::string source = describe(run, role, sel);
-  policies::export_torchscript(policy.stack, policy.weights, run.scenario.observation_scale,
-                               policies::scenario_metadata(run.scenario, args.role, source),
-                               args.out);
+  policies::export_torchscript(
+      policy.stack, policy.weights, run.scenario.observation_scale, run.scenario.observation_squash,
+      policies::scenario_metadata(run.scenario, args.role, source), args.out);
   std::printf("exported %s: %lld component%s, scenario %s\nwritten: %s\n", source.c_str(),
               static_cast<long long>(policy.stack.count()), policy.stack.count() == 1 ? "" : "s",
               run.scenario.name.c_str(), args.out.c_str());
@@ -100,9 +100,9 @@ void run_br(const BrArgs& args) {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const std::string source = "gradient BR (" + args.role + ") against " + against;
-  policies::export_torchscript(result.policy, {1.0}, run.scenario.observation_scale,
-                               policies::scenario_metadata(run.scenario, args.role, source),
-                               args.out);
+  policies::export_torchscript(
+      result.policy, {1.0}, run.scenario.observation_scale, run.scenario.observation_squash,
+      policies::scenario_metadata(run.scenario, args.role, source), args.out);
   std::printf(
       "BR %s against %s: expected hard %s %.4f (best epoch %d, restart %d), %.1f s\nwritten: "
       "%s\n",

@@ -118,6 +118,7 @@ Scenario parse_scenario_fields(const std::string& yaml_text, const std::string& 
     m.node("observation_scale");
     s.observation_scale.assign(n, 1.0);
   }
+  s.observation_squash = m.boolean("observation_squash", false);
   s.d_min = m.number("d_min");
   if (!(s.d_min >= 0 && std::isfinite(s.d_min))) throw UserError("'d_min' must be >= 0");
   s.spec_constants = read_constants(m.node("constants"), *s.game);

@@ -39,6 +39,7 @@ struct Scenario {
   int64_t horizon = 50;                         // samples s_0 .. s_{horizon-1}
   std::vector<double> action_low, action_high;  // policy action bounds, m each
   std::vector<double> observation_scale;        // n; observations are state / scale
+  bool observation_squash = false;              // policies read tanh(state / scale)
   double d_min = 0.2;
   // The named numbers the spec may use: d_min and the optional `constants` mapping.
   stl::SpecConstants spec_constants;

@@ -298,7 +298,7 @@ LstmStack LstmStack::load(const std::string& path, at::TensorOptions options) {
 
 LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool tiled, int64_t batch,
                          const at::Tensor& action_low, const at::Tensor& action_high,
-                         const at::Tensor& obs_scale)
+                         const ObservationInput& input)
     : count_(stack.count()) {
   STLGAME_CHECK(!(tiled && rows.defined()), "tiled is a layout without explicit rows");
   if (!rows.defined() && count_ == 1) {
@@ -337,13 +337,22 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
   c_ = at::zeros({batch, hidden}, stack.w.options().requires_grad(false));
   mid_ = (action_high + action_low) * 0.5;
   half_ = (action_high - action_low) * 0.5;
-  inv_scale_ = 1.0 / obs_scale;
+  if (input.squash) {
+    squash_inv_scale_ = 1.0 / input.scale;
+    inv_scale_ = at::ones_like(input.scale);
+  } else {
+    inv_scale_ = 1.0 / input.scale;
+  }
+}
+
+at::Tensor LstmEpisode::input(const at::Tensor& obs) const {
+  return squash_inv_scale_.defined() ? at::tanh(obs * squash_inv_scale_) : obs;
 }
 
 at::Tensor LstmEpisode::squash(const at::Tensor& u) const { return mid_ + half_ * u.tanh(); }
 
 at::Tensor LstmEpisode::act(const at::Tensor& obs) {
-  if (fused_step_available(obs, w_)) return fused_step(obs, /*squash=*/true);
+  if (fused_step_available(obs, w_)) return fused_step(input(obs), /*squash=*/true);
   return squash(pre_squash(obs));
 }
 
@@ -367,8 +376,9 @@ at::Tensor LstmEpisode::fused_step(const at::Tensor& obs, bool squash) {
 }
 
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
-  if (fused_step_available(obs, w_)) return fused_step(obs, /*squash=*/false);
-  const at::Tensor z = at::cat({to_state_order(obs) * inv_scale_, h_}, 1);  // [B, in]
+  const at::Tensor x = input(obs);
+  if (fused_step_available(x, w_)) return fused_step(x, /*squash=*/false);
+  const at::Tensor z = at::cat({to_state_order(x) * inv_scale_, h_}, 1);  // [B, in]
   std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, offsets_, z, w_, b_), c_);
   return to_row_order(layout_linear(layout_, count_, offsets_, h_, hw_, hb_));  // [B, m]
 }
@@ -429,10 +439,10 @@ at::Tensor squashed_gaussian_log_prob(const at::Tensor& u, const at::Tensor& mu,
 
 GaussianLstmEpisode::GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch,
                                          const at::Tensor& action_low,
-                                         const at::Tensor& action_high, const at::Tensor& obs_scale,
-                                         at::Generator gen)
+                                         const at::Tensor& action_high,
+                                         const ObservationInput& input, at::Generator gen)
     : policy_(policy),
-      mean_(policy.lstm, at::Tensor(), false, batch, action_low, action_high, obs_scale),
+      mean_(policy.lstm, at::Tensor(), false, batch, action_low, action_high, input),
       gen_(std::move(gen)) {}
 
 at::Tensor GaussianLstmEpisode::act(const at::Tensor& obs) {
@@ -455,9 +465,9 @@ at::Tensor GaussianLstmEpisode::values() const { return at::stack(value_, 1); }
 
 GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at::Tensor& obs,
                                      const at::Tensor& u, const at::Tensor& action_low,
-                                     const at::Tensor& action_high, const at::Tensor& obs_scale) {
+                                     const at::Tensor& action_high, const ObservationInput& input) {
   const int64_t batch = obs.size(0), steps = obs.size(1);
-  LstmEpisode episode(policy.lstm, at::Tensor(), false, batch, action_low, action_high, obs_scale);
+  LstmEpisode episode(policy.lstm, at::Tensor(), false, batch, action_low, action_high, input);
   std::vector<at::Tensor> mu, hidden;
   for (int64_t t = 0; t < steps; ++t) {
     mu.push_back(episode.pre_squash(obs.select(1, t)));

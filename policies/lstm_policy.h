@@ -4,7 +4,8 @@
 // is a stack of all its components plus weights (MixturePolicy); N restarts of a best
 // response train as one stack of N.
 //
-// Each step takes the observation [own state, other's state] / scale, carries (h, c), and
+// Each step takes the observation [own state, other's state] / scale (optionally squashed by
+// tanh, ObservationInput), carries (h, c), and
 // outputs mid + half_range * tanh(head(h)): actions stay within the bounds and the
 // gradient never vanishes at a clamp. Stepping is incremental, so a rollout is O(T).
 #pragma once
@@ -19,6 +20,15 @@
 #include "policies/actor.h"
 
 namespace stlgame::policies {
+
+// How a policy reads its observation [own state, other's state] ([B, 2 n]): the input is
+// obs / scale, and with `squash` tanh(obs / scale), which keeps every input in (-1, 1)
+// however far the players fly (the scenario's `observation_scale` and
+// `observation_squash`).
+struct ObservationInput {
+  at::Tensor scale;  // [2 n]
+  bool squash = false;
+};
 
 struct LstmShape {
   int64_t obs_dim = 0;     // 2 n: own state then the other player's
@@ -75,7 +85,7 @@ class LstmEpisode final : public Actor {
   // i % K. Every layout runs as at most K dense GEMMs per step.
   LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool tiled, int64_t batch,
               const at::Tensor& action_low, const at::Tensor& action_high,
-              const at::Tensor& obs_scale);
+              const ObservationInput& input);
   // obs [B, obs_dim] -> action [B, m]; advances (h, c).
   // squash(pre_squash(obs)), one fused node on CPU.
   at::Tensor act(const at::Tensor& obs) override;
@@ -88,6 +98,9 @@ class LstmEpisode final : public Actor {
 
  private:
   at::Tensor fused_step(const at::Tensor& obs, bool squash);  // the CPU path of both
+  // What the gates read of obs is input * inv_scale_, where input = obs, or with a squashed
+  // ObservationInput tanh(obs * squash_inv_scale_) (and inv_scale_ = 1).
+  at::Tensor input(const at::Tensor& obs) const;
   // [B, ...] from the caller's row order to the order of h_ and c_, and back (kGroups
   // sorts the rows by component; the other layouts keep them as they are).
   at::Tensor to_state_order(const at::Tensor& x) const;
@@ -102,7 +115,7 @@ class LstmEpisode final : public Actor {
   std::vector<int64_t> offsets_;
   at::Tensor order_, inverse_;
   at::Tensor h_, c_;  // [B, H]; kGroups: in sorted order
-  at::Tensor mid_, half_, inv_scale_;
+  at::Tensor mid_, half_, inv_scale_, squash_inv_scale_;
 };
 
 // The Gaussian variant, PPO's actor-critic. The same LSTM and head as the deterministic
@@ -138,7 +151,7 @@ at::Tensor squashed_gaussian_log_prob(const at::Tensor& u, const at::Tensor& mu,
 class GaussianLstmEpisode final : public Actor {
  public:
   GaussianLstmEpisode(const GaussianLstmPolicy& policy, int64_t batch, const at::Tensor& action_low,
-                      const at::Tensor& action_high, const at::Tensor& obs_scale,
+                      const at::Tensor& action_high, const ObservationInput& input,
                       at::Generator gen);
   at::Tensor act(const at::Tensor& obs) override;
 
@@ -164,7 +177,7 @@ struct GaussianEvaluation {
 };
 GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at::Tensor& obs,
                                      const at::Tensor& u, const at::Tensor& action_low,
-                                     const at::Tensor& action_high, const at::Tensor& obs_scale);
+                                     const at::Tensor& action_high, const ObservationInput& input);
 
 // A fictitious-play average policy: components and their FP weights. At the start of an
 // episode each batch row plays one component.

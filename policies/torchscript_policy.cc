@@ -27,6 +27,8 @@ def initial_state(self, batch: int) -> Tuple[Tensor, Tensor]:
 def step(self, k: int, obs: Tensor, h: Tensor, c: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
     assert k >= 0 and k < self.num_policies, "component index out of range"
     x = obs.to(self.w.dtype) * (1.0 / self.obs_scale)
+    if self.obs_squash:
+        x = torch.tanh(x)
     z = torch.cat([x, h.to(self.w.dtype)], 1)
     g = torch.addmm(self.b[k], z, self.w[k].t()).chunk(4, 1)
     c_next = torch.sigmoid(g[1]) * c.to(self.w.dtype) + torch.sigmoid(g[0]) * torch.tanh(g[2])
@@ -67,7 +69,7 @@ PolicyMetadata scenario_metadata(const envs::Scenario& scenario, const std::stri
 }
 
 void export_torchscript(const LstmStack& stack, const std::vector<double>& weights,
-                        const std::vector<double>& observation_scale,
+                        const std::vector<double>& observation_scale, bool observation_squash,
                         const PolicyMetadata& metadata, const std::string& path) {
   const LstmShape shape = stack.shape();
   const int64_t count = stack.count();
@@ -96,6 +98,7 @@ void export_torchscript(const LstmStack& stack, const std::vector<double>& weigh
   m.register_buffer("obs_scale", at::cat({own, own}).to(options));
   m.register_buffer("action_low", double_tensor(metadata.action_low).to(options));
   m.register_buffer("action_high", double_tensor(metadata.action_high).to(options));
+  m.register_attribute("obs_squash", c10::BoolType::get(), observation_squash);
   m.register_attribute("interface_version", c10::IntType::get(), kTorchScriptInterfaceVersion);
   m.register_attribute("num_policies", c10::IntType::get(), count);
   m.register_attribute("obs_dim", c10::IntType::get(), shape.obs_dim);

@@ -45,12 +45,13 @@ PolicyMetadata scenario_metadata(const envs::Scenario& scenario, const std::stri
 
 // Writes the K policies of `stack` with mixture weights (K values, summing to 1) as a
 // self-contained TorchScript module, atomically (temp file + rename). The module holds
-// the observation scale [2 n] (`obs_scale`, applied inside step) and reproduces
-// LstmEpisode::act: gates (i, f, g, o) of [obs / scale, h], action
+// the observation scale [2 n] (`obs_scale`, applied inside step) and `obs_squash`, and
+// reproduces LstmEpisode::act: gates (i, f, g, o) of [x, h] with x = obs / scale (tanh of
+// it with observation_squash), action
 // mid + half * tanh(head(h)). Parameters keep the stack's dtype. UserError if the file
 // cannot be written.
 void export_torchscript(const LstmStack& stack, const std::vector<double>& weights,
-                        const std::vector<double>& observation_scale,
+                        const std::vector<double>& observation_scale, bool observation_squash,
                         const PolicyMetadata& metadata, const std::string& path);
 
 // A loaded policy file, validated against the interface. Immutable once loaded; each

@@ -287,9 +287,13 @@ TEST(Scenario, BadConfigsNameTheField) {
   expect_error(good + "constants: {k: fast}\n", "'constants.k' must be a number");
   expect_error(good + "constants: [1, 2]\n", "'constants' must be a mapping of name: number");
   expect_error(replace("d_min: 0.2", "d_min: -0.2"), "'d_min' must be >= 0");
+  expect_error(good + "observation_squash: tanh\n", "'observation_squash' must be true or false");
   expect_error("", "empty");
   expect_error("name: [unclosed\n", "YAML syntax error");
   const envs::Scenario s = envs::parse_scenario(good, "good.yaml");
+  EXPECT_FALSE(s.observation_squash);  // the default
+  EXPECT_TRUE(
+      envs::parse_scenario(good + "observation_squash: true\n", "squash.yaml").observation_squash);
   EXPECT_THROW(s.initial_states(5, 1, torch::kDouble), UserError);
   EXPECT_THROW(s.initial_states(-1, 1, torch::kDouble), UserError);
 }
@@ -571,28 +575,81 @@ TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
                                        {"groups, one empty", 3, false, {2, 0, 2, 2, 0, 2}}};
   for (const torch::Dtype dtype : {torch::kDouble, torch::kFloat}) {
     const auto opts = torch::TensorOptions().dtype(dtype);
-    for (const auto& layout : layouts) {
-      at::Generator gen = at::detail::createCPUGenerator(21);
-      const policies::LstmStack stack = policies::LstmStack::random(layout.count, shape, gen, opts);
-      torch::manual_seed(22);
-      std::vector<torch::Tensor> inputs = stack.parameters();
-      inputs[0] = inputs[0] * 3;  // larger weights: saturated gates too
-      for (int t = 0; t < 3; ++t) inputs.push_back(torch::randn({6, 6}, opts));
-      const auto episode = [&](const std::vector<torch::Tensor>& x) {
-        const policies::LstmStack params{x[0], x[1], x[2], x[3]};
-        const auto rows = layout.rows.empty() ? torch::Tensor() : torch::tensor(layout.rows);
-        policies::LstmEpisode ep(params, rows, layout.tiled, 6, -torch::ones({2}, opts),
-                                 torch::ones({2}, opts), torch::full({6}, 2.0, opts));
-        std::vector<torch::Tensor> out;
-        for (int t = 0; t < 3; ++t) {  // both outputs of the fused step: act and pre_squash
-          out.push_back(t == 1 ? ep.pre_squash(x[4 + t]) : ep.act(x[4 + t]));
-        }
-        out.push_back(ep.hidden());
-        return out;
-      };
-      SCOPED_TRACE(std::string(layout.name) + (dtype == torch::kDouble ? " double" : " float"));
-      expect_fused_matches_tensor_ops(inputs, episode, dtype == torch::kDouble ? 1e-12 : 1e-5);
+    for (const bool squash : {false, true})
+      for (const auto& layout : layouts) {
+        at::Generator gen = at::detail::createCPUGenerator(21);
+        const policies::LstmStack stack =
+            policies::LstmStack::random(layout.count, shape, gen, opts);
+        torch::manual_seed(22);
+        std::vector<torch::Tensor> inputs = stack.parameters();
+        inputs[0] = inputs[0] * 3;  // larger weights: saturated gates too
+        for (int t = 0; t < 3; ++t) inputs.push_back(torch::randn({6, 6}, opts));
+        const auto episode = [&](const std::vector<torch::Tensor>& x) {
+          const policies::LstmStack params{x[0], x[1], x[2], x[3]};
+          const auto rows = layout.rows.empty() ? torch::Tensor() : torch::tensor(layout.rows);
+          policies::LstmEpisode ep(params, rows, layout.tiled, 6, -torch::ones({2}, opts),
+                                   torch::ones({2}, opts), {torch::full({6}, 2.0, opts), squash});
+          std::vector<torch::Tensor> out;
+          for (int t = 0; t < 3; ++t) {  // both outputs of the fused step: act and pre_squash
+            out.push_back(t == 1 ? ep.pre_squash(x[4 + t]) : ep.act(x[4 + t]));
+          }
+          out.push_back(ep.hidden());
+          return out;
+        };
+        SCOPED_TRACE(std::string(layout.name) + (dtype == torch::kDouble ? " double" : " float") +
+                     (squash ? " squashed" : ""));
+        expect_fused_matches_tensor_ops(inputs, episode, dtype == torch::kDouble ? 1e-12 : 1e-5);
+      }
+  }
+}
+
+// observation_squash: the policy reads tanh(obs / scale). Two steps of an episode with the
+// squash equal two steps without it fed tanh(obs / scale) at scale 1, on the fused and the
+// tensor-op paths alike; observations as far out as the drones fly (|obs / scale| up to
+// 60) give other actions than the plain map; and d action / d obs matches central finite
+// differences through the tanh (float64).
+TEST(Policies, SquashedObservationsAreTanhOfTheScaledState) {
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  at::Generator gen = at::detail::createCPUGenerator(31);
+  policies::LstmStack stack = policies::LstmStack::random(1, {4, 2, 5}, gen, opts);
+  stack.w = stack.w * 3;  // gates that the input moves
+  const at::Tensor scale = torch::tensor({1.0, 2.0, 1.0, 2.0}, opts);
+  const at::Tensor ones = torch::ones({4}, opts), lo = -torch::ones({2}, opts);
+  const at::Tensor obs = torch::tensor(
+      {{0.3, -1.5, 2.0, 4.0}, {-20.0, 120.0, 0.1, -60.0}, {0.0, 0.5, -0.7, 1.0}}, opts);
+  const auto identity = [](const at::Tensor& x) { return x; };
+  const auto by_hand = [&](const at::Tensor& x) { return torch::tanh(x / scale); };
+  const auto run = [&](const policies::ObservationInput& input, const auto& map,
+                       const at::Tensor& x) {
+    policies::LstmEpisode ep(stack, at::Tensor(), false, 3, lo, -lo, input);
+    ep.act(map(x));
+    return ep.act(map(x * 0.5 + 0.25));  // the second step reads the first's (h, c)
+  };
+  for (const bool fallback : {false, true}) {
+    SCOPED_TRACE(fallback ? "tensor ops" : "fused");
+    std::optional<ScopedTensorOpFallback> guard;
+    if (fallback) guard.emplace();
+    const at::Tensor squashed = run({scale, true}, identity, obs);
+    EXPECT_LT((squashed - run({ones, false}, by_hand, obs)).abs().max().item<double>(), 1e-12);
+    EXPECT_GT((squashed - run({scale, false}, identity, obs)).abs().max().item<double>(), 1e-2);
+
+    const at::Tensor x = obs.clone().requires_grad_(true);
+    const at::Tensor w = torch::tensor({{0.7, -1.3}, {0.2, 0.9}, {-1.1, 0.4}}, opts);
+    (run({scale, true}, identity, x) * w).sum().backward();
+    const at::Tensor grad = x.grad();
+    int moved = 0;
+    for (int64_t i = 0; i < obs.numel(); ++i) {
+      const double eps = 1e-6;
+      at::Tensor up = obs.clone(), down = obs.clone();
+      up.view({-1})[i] += eps;
+      down.view({-1})[i] -= eps;
+      const double fd = ((run({scale, true}, identity, up) * w).sum().item<double>() -
+                         (run({scale, true}, identity, down) * w).sum().item<double>()) /
+                        (2 * eps);
+      EXPECT_NEAR(grad.view({-1})[i].item<double>(), fd, 1e-7) << "obs element " << i;
+      moved += std::abs(fd) > 1e-3;
     }
+    EXPECT_GE(moved, 6);  // most inputs move the actions; the far row's saturate
   }
 }
 

@@ -149,33 +149,45 @@ struct SampledEpisodes {
   std::unique_ptr<policies::GaussianLstmEpisode> trainee;
 };
 SampledEpisodes sample_episodes(const policies::GaussianLstmPolicy& policy, int64_t batch,
-                                at::Generator& gen) {
+                                at::Generator& gen, bool squash = false) {
   const auto opt = torch::TensorOptions().dtype(torch::kDouble);
   SampledEpisodes out;
+  out.scenario.observation_squash = squash;
   out.space = trainers::action_space(out.scenario, opt);
   const policies::LstmStack opp = still_opponent(out.scenario).stack.to(opt);
-  out.trainee = std::make_unique<policies::GaussianLstmEpisode>(
-      policy, batch, out.space.low, out.space.high, out.space.obs_scale, gen);
+  out.trainee = std::make_unique<policies::GaussianLstmEpisode>(policy, batch, out.space.low,
+                                                                out.space.high, out.space.obs, gen);
   policies::LstmEpisode still(opp, torch::Tensor(), false, batch, out.space.low, out.space.high,
-                              out.space.obs_scale);
+                              out.space.obs);
   trainers::rollout(out.scenario, 0, batch, *out.trainee, still, {stl::Semantics::kHard, 1.0}, opt);
   return out;
 }
 
+// With plain and with squashed observations (the scenario's observation_squash): the
+// rerun reads the recorded raw observations through the same input map.
 TEST(Ppo, SamplingEpisodeMatchesTheUpdatesRerun) {
   const auto opt = torch::TensorOptions().dtype(torch::kDouble);
-  at::Generator gen = at::detail::createCPUGenerator(3);
-  const policies::GaussianLstmPolicy policy =
-      policies::GaussianLstmPolicy::orthogonal({12, 3, 16}, gen, opt, 1.0, 0.5, 1.0, -0.5);
-  const SampledEpisodes episodes = sample_episodes(policy, 6, gen);
-  const policies::GaussianLstmEpisode& trainee = *episodes.trainee;
-  const trainers::ActionSpace& space = episodes.space;
-  const auto ev = policies::evaluate_episodes(policy, trainee.observations(), trainee.samples(),
-                                              space.low, space.high, space.obs_scale);
-  // The first update epoch starts at ratio 1 exactly: same log-probs, same values.
-  EXPECT_LT((ev.log_prob - trainee.log_probs()).abs().max().item<double>(), 1e-10);
-  EXPECT_LT((ev.value - trainee.values()).abs().max().item<double>(), 1e-10);
-  EXPECT_EQ(trainee.samples().size(1), 19);
+  for (const bool squash : {false, true}) {
+    SCOPED_TRACE(squash ? "squashed" : "plain");
+    at::Generator gen = at::detail::createCPUGenerator(3);
+    const policies::GaussianLstmPolicy policy =
+        policies::GaussianLstmPolicy::orthogonal({12, 3, 16}, gen, opt, 1.0, 0.5, 1.0, -0.5);
+    const SampledEpisodes episodes = sample_episodes(policy, 6, gen, squash);
+    const policies::GaussianLstmEpisode& trainee = *episodes.trainee;
+    const trainers::ActionSpace& space = episodes.space;
+    EXPECT_EQ(space.obs.squash, squash);
+    const auto ev = policies::evaluate_episodes(policy, trainee.observations(), trainee.samples(),
+                                                space.low, space.high, space.obs);
+    // The first update epoch starts at ratio 1 exactly: same log-probs, same values.
+    EXPECT_LT((ev.log_prob - trainee.log_probs()).abs().max().item<double>(), 1e-10);
+    EXPECT_LT((ev.value - trainee.values()).abs().max().item<double>(), 1e-10);
+    EXPECT_EQ(trainee.samples().size(1), 19);
+    // Read the other way, the rerun disagrees: the test can tell the two maps apart.
+    const policies::ObservationInput other{space.obs.scale, !squash};
+    const auto wrong = policies::evaluate_episodes(policy, trainee.observations(),
+                                                   trainee.samples(), space.low, space.high, other);
+    EXPECT_GT((wrong.log_prob - trainee.log_probs()).abs().max().item<double>(), 1e-3);
+  }
 }
 
 // The sampler draws u ~ N(mu, exp(log_std)): with a zero mean head (actor gain 0) and

@@ -38,8 +38,10 @@ at::Tensor long_tensor(const std::vector<int64_t>& v) {
 // The in-framework rollout of `ego` (rows play `ego_rows`) against a random opponent
 // mixture; the exported file must give the same ego actions, both when its step() is fed
 // the recorded observations directly and when it plays the rollout itself.
-void expect_export_reproduces(const std::string& game, const std::vector<double>& weights) {
-  const envs::Scenario sc = scenario(game);
+void expect_export_reproduces(const std::string& game, const std::vector<double>& weights,
+                              bool squash = false) {
+  envs::Scenario sc = scenario(game);
+  sc.observation_squash = squash;
   const int64_t k = static_cast<int64_t>(weights.size());
   const policies::LstmShape shape{2 * sc.game->state_dim(), sc.game->action_dim(), 16};
   at::Generator gen = at::detail::createCPUGenerator(7);
@@ -54,7 +56,7 @@ void expect_export_reproduces(const std::string& game, const std::vector<double>
       sc, 0, batch, {&ego, rows}, {&opp, opp_rows}, {stl::Semantics::kHard, 1.0}, kDouble);
 
   const std::string path = temp_path(game + "_" + std::to_string(k) + ".pt");
-  policies::export_torchscript(ego, weights, sc.observation_scale,
+  policies::export_torchscript(ego, weights, sc.observation_scale, sc.observation_squash,
                                policies::scenario_metadata(sc, "ego", "test"), path);
 
   // (a) Plain torch::jit::load, no stlgame code: step over the recorded observations.
@@ -65,6 +67,7 @@ void expect_export_reproduces(const std::string& game, const std::vector<double>
   EXPECT_EQ(m.attr("scenario").toStringRef(), sc.name);
   EXPECT_EQ(m.attr("role").toStringRef(), "ego");
   EXPECT_DOUBLE_EQ(m.attr("dt").toDouble(), sc.dt);
+  EXPECT_EQ(m.attr("obs_squash").toBool(), squash);
   const at::Tensor w = m.attr("weights").toTensor();
   for (int64_t i = 0; i < k; ++i) EXPECT_DOUBLE_EQ(w[i].item<double>(), weights[i]);
   double max_diff = 0;
@@ -90,8 +93,7 @@ void expect_export_reproduces(const std::string& game, const std::vector<double>
   EXPECT_EQ(policy->num_policies(), k);
   const trainers::ActionSpace space = trainers::action_space(sc, kDouble);
   auto ego_actor = policy->episode(rows, kDouble);
-  policies::LstmEpisode opp_actor(opp, opp_rows, false, batch, space.low, space.high,
-                                  space.obs_scale);
+  policies::LstmEpisode opp_actor(opp, opp_rows, false, batch, space.low, space.high, space.obs);
   const trainers::RolloutResult got =
       trainers::rollout(sc, 0, batch, *ego_actor, opp_actor, {stl::Semantics::kHard, 1.0}, kDouble);
   EXPECT_LT((got.ego_actions - ref.ego_actions).abs().max().item<double>(), 1e-6);
@@ -108,6 +110,7 @@ TEST(TorchScript, ExportedSingleBrReproducesRollout) {
 TEST(TorchScript, ExportedMixtureReproducesRollout) {
   expect_export_reproduces("vehicles", {0.2, 0.3, 0.5});
   expect_export_reproduces("drones", {0.25, 0.75});
+  expect_export_reproduces("drones", {0.25, 0.75}, /*squash=*/true);  // tanh(obs / scale)
 }
 
 template <typename F>
@@ -160,6 +163,7 @@ TEST(TorchScript, RefusesAnotherScenarioOrRole) {
       1, {2 * vehicles.game->state_dim(), vehicles.game->action_dim(), 8}, gen, kDouble);
   const std::string path = temp_path("vehicles.pt");
   policies::export_torchscript(stack, {1.0}, vehicles.observation_scale,
+                               vehicles.observation_squash,
                                policies::scenario_metadata(vehicles, "opp", "test"), path);
   const auto policy = policies::TorchScriptPolicy::load(path);
   policy->check_compatible(vehicles, "opp", "--opp");
@@ -186,7 +190,7 @@ TEST(TorchScript, SamplesComponentsByWeight) {
   const policies::LstmStack stack = policies::LstmStack::random(
       2, {2 * sc.game->state_dim(), sc.game->action_dim(), 8}, gen, kDouble);
   const std::string path = temp_path("mix.pt");
-  policies::export_torchscript(stack, {0.2, 0.8}, sc.observation_scale,
+  policies::export_torchscript(stack, {0.2, 0.8}, sc.observation_scale, sc.observation_squash,
                                policies::scenario_metadata(sc, "ego", "test"), path);
   const auto policy = policies::TorchScriptPolicy::load(path);
   const at::Tensor rows = policy->sample_rows(20000, gen);

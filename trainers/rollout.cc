@@ -11,7 +11,9 @@ ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions optio
     return at::tensor(at::ArrayRef<double>(v), at::kDouble).to(options);
   };
   const at::Tensor own_scale = vec(scenario.observation_scale);
-  return {vec(scenario.action_low), vec(scenario.action_high), at::cat({own_scale, own_scale})};
+  return {vec(scenario.action_low),
+          vec(scenario.action_high),
+          {at::cat({own_scale, own_scale}), scenario.observation_squash}};
 }
 
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
@@ -19,9 +21,9 @@ RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batc
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
   const ActionSpace space = action_space(scenario, options);
   policies::LstmEpisode ego_policy(*ego.stack, ego.rows, ego.tiled, batch, space.low, space.high,
-                                   space.obs_scale);
+                                   space.obs);
   policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, space.low, space.high,
-                                   space.obs_scale);
+                                   space.obs);
   return rollout(scenario, init, batch, ego_policy, opp_policy, semantics, options);
 }
 

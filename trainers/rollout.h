@@ -20,9 +20,11 @@ struct PlayerBatch {
   bool tiled = false;  // with rows undefined: row i plays component i % K
 };
 
-// Both players' action bounds [m] and observation scale [2n] as tensors.
+// Both players' action bounds [m] as tensors and how their policies read observations
+// (the scale [2 n] and whether they are squashed).
 struct ActionSpace {
-  at::Tensor low, high, obs_scale;
+  at::Tensor low, high;
+  policies::ObservationInput obs;
 };
 ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions options);
 
