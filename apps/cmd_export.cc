@@ -64,6 +64,7 @@ struct BrArgs {
   std::string run, role, against, out;
   int epochs = -1, restarts = -1;
   uint64_t seed = 12345;
+  std::vector<double> temperature;  // LSE temperatures; empty: the run's training semantics
 };
 
 void run_br(const BrArgs& args) {
@@ -76,6 +77,10 @@ void run_br(const BrArgs& args) {
   if (args.epochs != -1) br.epochs = args.epochs;
   if (args.restarts != -1) br.restarts = args.restarts;
   if (br.epochs < 1 || br.restarts < 1) throw UserError("--epochs and --restarts must be >= 1");
+  if (!args.temperature.empty()) {
+    check_temperatures(args.temperature);
+    br.train_semantics = training_semantics("lse", args.temperature);
+  }
   br.warm_start = false;
   const auto options = at::TensorOptions().dtype(br.dtype);
   const policies::MixturePolicy opponent = select_policy(run, other, sel, options, "--against");
@@ -93,8 +98,11 @@ void run_br(const BrArgs& args) {
                    p.epoch, p.epochs, p.best_value);
     }
   };
-  std::fprintf(stderr, "[br] training a gradient BR (%s, %d restarts x %d epochs) against %s\n",
-               args.role.c_str(), br.restarts, br.epochs, against.c_str());
+  std::fprintf(stderr,
+               "[br] training a gradient BR (%s, %d restarts x %d epochs, each under %zu "
+               "training semantics) against %s\n",
+               args.role.c_str(), br.restarts, br.epochs, br.train_semantics.size(),
+               against.c_str());
   const auto start = std::chrono::steady_clock::now();
   const trainers::BestResponse result = trainers::GradientBestResponse(br).train(req);
   const double seconds =
@@ -152,6 +160,10 @@ void register_br_command(CLI::App& app) {
   cmd->add_option("--epochs", args->epochs, "BR epochs (default: the run's)");
   cmd->add_option("--restarts", args->restarts, "BR initialisations (default: the run's)");
   cmd->add_option("--seed", args->seed, "seed of the BR's initialisation")->capture_default_str();
+  cmd->add_option("--temperature", args->temperature,
+                  "train with LSE at these temperatures (e.g. 10,30,100: every initialisation "
+                  "once at each; default: the run's training semantics)")
+      ->delimiter(',');
   cmd->callback([args]() { run_br(*args); });
 }
 

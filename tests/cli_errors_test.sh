@@ -172,6 +172,13 @@ expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario
 expect_error eval_plot_folder "--plot '$tmp/none/p.png': cannot write into folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --out "$tmp/eval.json" --plot "$tmp/none/p.png"
 [ -e "$tmp/eval.json" ] && { echo "FAIL eval_plot_folder: wrote eval.json"; fail=1; }
 expect_error br_against "expected avg, avg=K, br=K, brs=I-J or weights=FILE" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
+expect_error br_temperature "--temperature must be > 0" br --run "$tmp/run1" --role ego --against avg --temperature 10,0 --out "$tmp/x.pt"
+[ -e "$tmp/x.pt" ] && { echo "FAIL br_temperature: wrote x.pt"; fail=1; }
+# br --temperature trains every initialisation under each temperature and says so.
+"$bin" --threads 1 br --run "$tmp/run1" --role opp --against avg --epochs 1 --restarts 1 --temperature 5,50 \
+  --out "$tmp/br_temps.pt" >/dev/null 2>"$tmp/br_temps.log" || { echo "FAIL: br with two temperatures"; fail=1; }
+grep -q "1 restarts x 1 epochs, each under 2 training semantics" "$tmp/br_temps.log" && [ -s "$tmp/br_temps.pt" ] ||
+  { echo "FAIL: br --temperature 5,50 did not train under 2 semantics"; cat "$tmp/br_temps.log"; fail=1; }
 expect_error meta_game_run "is not a run folder" meta-game --run "$tmp"
 expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 finished iterations" meta-game --run "$tmp/run1" --iteration 3
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
