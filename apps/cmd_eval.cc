@@ -56,7 +56,7 @@ struct PolicySource {
                                            at::TensorOptions options) const {
     if (file) return file->episode(rows, options);
     return std::make_unique<policies::LstmEpisode>(mixture->stack, rows, false, rows.size(0),
-                                                   space.low, space.high, space.obs);
+                                                   space.low, space.high, space.input);
   }
 };
 
@@ -99,8 +99,8 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
           !same_values(theirs.observation_scale, scenario.observation_scale) ||
           theirs.observation_squash != scenario.observation_squash) {
         throw UserError(flag + " '" + text +
-                        "': the run's scenario has other action bounds or observation scale "
-                        "or squash than '" +
+                        "': the run's scenario has other action bounds, observation_scale or "
+                        "observation_squash than '" +
                         scenario.name + "'");
       }
       const RunSelection sel = parse_run_selection(tail, flag);

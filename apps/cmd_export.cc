@@ -4,7 +4,7 @@
 //   FILE.pt
 //       a run's average (or one of its BRs) as a self-contained TorchScript module
 //       (policies/torchscript_policy.h, docs/torchscript.md);
-//   stlgame br --run DIR --role ego|opp --against SELECTION --out FILE.pt
+//   stlgame br --run DIR --role ego|opp --against SELECTION --out FILE.pt [--temperature T,...]
 //       a fresh gradient best response against a chosen mixture of the other player's
 //       policies of a run (e.g. the seen opponents of the Table 1 experiment), written as
 //       TorchScript so that `stlgame eval` plays it like any other policy file.

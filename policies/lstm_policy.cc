@@ -337,23 +337,24 @@ LstmEpisode::LstmEpisode(const LstmStack& stack, const at::Tensor& rows, bool ti
   c_ = at::zeros({batch, hidden}, stack.w.options().requires_grad(false));
   mid_ = (action_high + action_low) * 0.5;
   half_ = (action_high - action_low) * 0.5;
-  if (input.squash) {
-    squash_inv_scale_ = 1.0 / input.scale;
+  if (input.tanh) {
+    tanh_inv_scale_ = 1.0 / input.scale;
     inv_scale_ = at::ones_like(input.scale);
   } else {
     inv_scale_ = 1.0 / input.scale;
   }
 }
 
-at::Tensor LstmEpisode::input(const at::Tensor& obs) const {
-  return squash_inv_scale_.defined() ? at::tanh(obs * squash_inv_scale_) : obs;
+at::Tensor LstmEpisode::observation_input(const at::Tensor& obs) const {
+  return tanh_inv_scale_.defined() ? at::tanh(obs * tanh_inv_scale_) : obs;
 }
 
 at::Tensor LstmEpisode::squash(const at::Tensor& u) const { return mid_ + half_ * u.tanh(); }
 
 at::Tensor LstmEpisode::act(const at::Tensor& obs) {
-  if (fused_step_available(obs, w_)) return fused_step(input(obs), /*squash=*/true);
-  return squash(pre_squash(obs));
+  const at::Tensor x = observation_input(obs);
+  if (fused_step_available(x, w_)) return fused_step(x, /*squash=*/true);
+  return squash(pre_squash_input(x));
 }
 
 at::Tensor LstmEpisode::to_state_order(const at::Tensor& x) const {
@@ -376,7 +377,10 @@ at::Tensor LstmEpisode::fused_step(const at::Tensor& obs, bool squash) {
 }
 
 at::Tensor LstmEpisode::pre_squash(const at::Tensor& obs) {
-  const at::Tensor x = input(obs);
+  return pre_squash_input(observation_input(obs));
+}
+
+at::Tensor LstmEpisode::pre_squash_input(const at::Tensor& x) {
   if (fused_step_available(x, w_)) return fused_step(x, /*squash=*/false);
   const at::Tensor z = at::cat({to_state_order(x) * inv_scale_, h_}, 1);  // [B, in]
   std::tie(h_, c_) = lstm_cell(layout_linear(layout_, count_, offsets_, z, w_, b_), c_);

@@ -22,12 +22,13 @@
 namespace stlgame::policies {
 
 // How a policy reads its observation [own state, other's state] ([B, 2 n]): the input is
-// obs / scale, and with `squash` tanh(obs / scale), which keeps every input in (-1, 1)
+// obs / scale, and with `tanh` tanh(obs / scale), which keeps every input in (-1, 1)
 // however far the players fly (the scenario's `observation_scale` and
-// `observation_squash`).
+// `observation_squash`). Not to be confused with the squash of the actions into their
+// bounds (LstmEpisode::squash), which every policy has.
 struct ObservationInput {
   at::Tensor scale;  // [2 n]
-  bool squash = false;
+  bool tanh = false;
 };
 
 struct LstmShape {
@@ -98,9 +99,11 @@ class LstmEpisode final : public Actor {
 
  private:
   at::Tensor fused_step(const at::Tensor& obs, bool squash);  // the CPU path of both
-  // What the gates read of obs is input * inv_scale_, where input = obs, or with a squashed
-  // ObservationInput tanh(obs * squash_inv_scale_) (and inv_scale_ = 1).
-  at::Tensor input(const at::Tensor& obs) const;
+  // The gates read observation_input(obs) * inv_scale_: obs * (1 / scale) without the
+  // ObservationInput's tanh; with it tanh(obs * tanh_inv_scale_), and inv_scale_ is ones,
+  // so that the fused kernel (which always multiplies by inv_scale_) serves both.
+  at::Tensor observation_input(const at::Tensor& obs) const;
+  at::Tensor pre_squash_input(const at::Tensor& x);  // pre_squash of observation_input(obs)
   // [B, ...] from the caller's row order to the order of h_ and c_, and back (kGroups
   // sorts the rows by component; the other layouts keep them as they are).
   at::Tensor to_state_order(const at::Tensor& x) const;
@@ -115,7 +118,7 @@ class LstmEpisode final : public Actor {
   std::vector<int64_t> offsets_;
   at::Tensor order_, inverse_;
   at::Tensor h_, c_;  // [B, H]; kGroups: in sorted order
-  at::Tensor mid_, half_, inv_scale_, squash_inv_scale_;
+  at::Tensor mid_, half_, inv_scale_, tanh_inv_scale_;
 };
 
 // The Gaussian variant, PPO's actor-critic. The same LSTM and head as the deterministic
@@ -170,7 +173,9 @@ class GaussianLstmEpisode final : public Actor {
 };
 
 // Re-runs the actor-critic over whole episodes from the zero state (differentiably):
-// obs [B, T, obs_dim] and pre-squash actions u [B, T, m] give log-probabilities [B, T],
+// the recorded raw observations obs [B, T, obs_dim] (GaussianLstmEpisode::observations,
+// unscaled; `input` is applied here, as in the episode) and pre-squash actions u [B, T, m]
+// give log-probabilities [B, T],
 // values [B, T] and the Gaussian's entropy (state-independent, a scalar).
 struct GaussianEvaluation {
   at::Tensor log_prob, value, entropy;

@@ -156,6 +156,9 @@ expect_error fsp_resume_shrink "--iterations 1 is below the run's 2" fsp --resum
 cmp -s "$tmp/run1/state.json" "$tmp/state_before.json" || { echo "FAIL fsp_resume_shrink: state.json changed"; fail=1; }
 [ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export wrote x.pt"; fail=1; }
 expect_error eval_run_scenario "the run plays scenario 'vehicles'" eval --scenario "$configs/drones.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
+# The same scenario with squashed observations: the run's policies read other inputs.
+sed '/^observation_scale:/a observation_squash: true' "$configs/vehicles.yaml" >"$tmp/vehicles_tanh.yaml"
+expect_error eval_run_squash "the run's scenario has other action bounds, observation_scale or observation_squash than 'vehicles'" eval --scenario "$tmp/vehicles_tanh.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
 expect_error eval_file_scenario "is a policy for scenario 'vehicles', not for 'drones'" eval --scenario "$configs/drones.yaml" --ego "$tmp/ego.pt" --opp "$tmp/opp.pt"
 expect_error eval_role "is a policy for the opp, used as the ego" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/opp.pt" --opp "$tmp/run1:avg"
 expect_error eval_not_torchscript "is not a TorchScript file" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/good.csv" --opp "$tmp/run1:avg"

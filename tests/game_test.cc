@@ -575,7 +575,7 @@ TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
                                        {"groups, one empty", 3, false, {2, 0, 2, 2, 0, 2}}};
   for (const torch::Dtype dtype : {torch::kDouble, torch::kFloat}) {
     const auto opts = torch::TensorOptions().dtype(dtype);
-    for (const bool squash : {false, true})
+    for (const bool squash : {false, true}) {
       for (const auto& layout : layouts) {
         at::Generator gen = at::detail::createCPUGenerator(21);
         const policies::LstmStack stack =
@@ -600,6 +600,7 @@ TEST(FusedKernels, LstmStepMatchesTensorOpsInEveryLayout) {
                      (squash ? " squashed" : ""));
         expect_fused_matches_tensor_ops(inputs, episode, dtype == torch::kDouble ? 1e-12 : 1e-5);
       }
+    }
   }
 }
 

@@ -155,10 +155,10 @@ SampledEpisodes sample_episodes(const policies::GaussianLstmPolicy& policy, int6
   out.scenario.observation_squash = squash;
   out.space = trainers::action_space(out.scenario, opt);
   const policies::LstmStack opp = still_opponent(out.scenario).stack.to(opt);
-  out.trainee = std::make_unique<policies::GaussianLstmEpisode>(policy, batch, out.space.low,
-                                                                out.space.high, out.space.obs, gen);
+  out.trainee = std::make_unique<policies::GaussianLstmEpisode>(
+      policy, batch, out.space.low, out.space.high, out.space.input, gen);
   policies::LstmEpisode still(opp, torch::Tensor(), false, batch, out.space.low, out.space.high,
-                              out.space.obs);
+                              out.space.input);
   trainers::rollout(out.scenario, 0, batch, *out.trainee, still, {stl::Semantics::kHard, 1.0}, opt);
   return out;
 }
@@ -175,15 +175,15 @@ TEST(Ppo, SamplingEpisodeMatchesTheUpdatesRerun) {
     const SampledEpisodes episodes = sample_episodes(policy, 6, gen, squash);
     const policies::GaussianLstmEpisode& trainee = *episodes.trainee;
     const trainers::ActionSpace& space = episodes.space;
-    EXPECT_EQ(space.obs.squash, squash);
+    EXPECT_EQ(space.input.tanh, squash);
     const auto ev = policies::evaluate_episodes(policy, trainee.observations(), trainee.samples(),
-                                                space.low, space.high, space.obs);
+                                                space.low, space.high, space.input);
     // The first update epoch starts at ratio 1 exactly: same log-probs, same values.
     EXPECT_LT((ev.log_prob - trainee.log_probs()).abs().max().item<double>(), 1e-10);
     EXPECT_LT((ev.value - trainee.values()).abs().max().item<double>(), 1e-10);
     EXPECT_EQ(trainee.samples().size(1), 19);
     // Read the other way, the rerun disagrees: the test can tell the two maps apart.
-    const policies::ObservationInput other{space.obs.scale, !squash};
+    const policies::ObservationInput other{space.input.scale, !squash};
     const auto wrong = policies::evaluate_episodes(policy, trainee.observations(),
                                                    trainee.samples(), space.low, space.high, other);
     EXPECT_GT((wrong.log_prob - trainee.log_probs()).abs().max().item<double>(), 1e-3);

@@ -55,7 +55,8 @@ void expect_export_reproduces(const std::string& game, const std::vector<double>
   const trainers::RolloutResult ref = trainers::rollout(
       sc, 0, batch, {&ego, rows}, {&opp, opp_rows}, {stl::Semantics::kHard, 1.0}, kDouble);
 
-  const std::string path = temp_path(game + "_" + std::to_string(k) + ".pt");
+  const std::string path =
+      temp_path(game + "_" + std::to_string(k) + (squash ? "_tanh" : "") + ".pt");
   policies::export_torchscript(ego, weights, sc.observation_scale, sc.observation_squash,
                                policies::scenario_metadata(sc, "ego", "test"), path);
 
@@ -93,7 +94,7 @@ void expect_export_reproduces(const std::string& game, const std::vector<double>
   EXPECT_EQ(policy->num_policies(), k);
   const trainers::ActionSpace space = trainers::action_space(sc, kDouble);
   auto ego_actor = policy->episode(rows, kDouble);
-  policies::LstmEpisode opp_actor(opp, opp_rows, false, batch, space.low, space.high, space.obs);
+  policies::LstmEpisode opp_actor(opp, opp_rows, false, batch, space.low, space.high, space.input);
   const trainers::RolloutResult got =
       trainers::rollout(sc, 0, batch, *ego_actor, opp_actor, {stl::Semantics::kHard, 1.0}, kDouble);
   EXPECT_LT((got.ego_actions - ref.ego_actions).abs().max().item<double>(), 1e-6);

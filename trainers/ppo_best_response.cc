@@ -117,9 +117,9 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
   auto evaluate = [&]() {
     at::NoGradGuard no_grad;
     policies::LstmEpisode trainee(policy.lstm, at::Tensor(), false, components, space.low,
-                                  space.high, space.obs);
+                                  space.high, space.input);
     policies::LstmEpisode opp(frozen, at::Tensor(), /*tiled=*/true, components, space.low,
-                              space.high, space.obs);
+                              space.high, space.input);
     const double v = (play(trainee, opp, components) * opp_weights).sum().item<double>() * sign;
     if (!std::isfinite(v)) {
       throw UserError("PPO BR (" + to_string(req.role) + ") diverged: non-finite robustness");
@@ -144,9 +144,9 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
     {
       at::NoGradGuard no_grad;
       const at::Tensor rows = at::multinomial(opp_weights_cpu, episodes, /*replacement=*/true, gen);
-      policies::GaussianLstmEpisode trainee(policy, episodes, space.low, space.high, space.obs,
+      policies::GaussianLstmEpisode trainee(policy, episodes, space.low, space.high, space.input,
                                             gen);
-      policies::LstmEpisode opp(frozen, rows, false, episodes, space.low, space.high, space.obs);
+      policies::LstmEpisode opp(frozen, rows, false, episodes, space.low, space.high, space.input);
       rho = play(trainee, opp, episodes);
       obs = trainee.observations();
       u = trainee.samples();
@@ -169,7 +169,7 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
         // Whole episodes, the LSTM re-run from each one's initial (zero) state.
         const policies::GaussianEvaluation ev =
             policies::evaluate_episodes(policy, obs.index_select(0, idx), u.index_select(0, idx),
-                                        space.low, space.high, space.obs);
+                                        space.low, space.high, space.input);
         const PpoLoss loss =
             ppo_loss(ev.log_prob, old_log_prob.index_select(0, idx),
                      gae.advantages.index_select(0, idx), ev.value, old_value.index_select(0, idx),

@@ -21,9 +21,9 @@ RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batc
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
   const ActionSpace space = action_space(scenario, options);
   policies::LstmEpisode ego_policy(*ego.stack, ego.rows, ego.tiled, batch, space.low, space.high,
-                                   space.obs);
+                                   space.input);
   policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, space.low, space.high,
-                                   space.obs);
+                                   space.input);
   return rollout(scenario, init, batch, ego_policy, opp_policy, semantics, options);
 }
 

@@ -21,10 +21,10 @@ struct PlayerBatch {
 };
 
 // Both players' action bounds [m] as tensors and how their policies read observations
-// (the scale [2 n] and whether they are squashed).
+// (`input`: the scale [2 n] and whether tanh squashes them).
 struct ActionSpace {
   at::Tensor low, high;
-  policies::ObservationInput obs;
+  policies::ObservationInput input;
 };
 ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions options);
 
