@@ -4,10 +4,10 @@
 // is a stack of all its components plus weights (MixturePolicy); N restarts of a best
 // response train as one stack of N.
 //
-// Each step takes the observation [own state, other's state] / scale (optionally squashed by
-// tanh, ObservationInput), carries (h, c), and
-// outputs mid + half_range * tanh(head(h)): actions stay within the bounds and the
-// gradient never vanishes at a clamp. Stepping is incremental, so a rollout is O(T).
+// Each step takes the observation [own state, other's state] / scale (optionally squashed
+// by tanh, ObservationInput), carries (h, c), and outputs mid + half_range * tanh(head(h)):
+// actions stay within the bounds and the gradient never vanishes at a clamp. Stepping is
+// incremental, so a rollout is O(T).
 #pragma once
 
 #include <ATen/core/Generator.h>
@@ -175,8 +175,8 @@ class GaussianLstmEpisode final : public Actor {
 // Re-runs the actor-critic over whole episodes from the zero state (differentiably):
 // the recorded raw observations obs [B, T, obs_dim] (GaussianLstmEpisode::observations,
 // unscaled; `input` is applied here, as in the episode) and pre-squash actions u [B, T, m]
-// give log-probabilities [B, T],
-// values [B, T] and the Gaussian's entropy (state-independent, a scalar).
+// give log-probabilities [B, T], values [B, T] and the Gaussian's entropy
+// (state-independent, a scalar).
 struct GaussianEvaluation {
   at::Tensor log_prob, value, entropy;
 };
