@@ -136,6 +136,30 @@ expect_error exploitability_table_check_missing "exploit_none.json does not exis
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_none.json
 expect_error exploitability_table_check_path "--check names a file in each run folder" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check ../x.json
+# --checks-over PATTERN: the checks of earlier iterations, one row per iteration every run
+# has (1 here: the second run has no check at 3), the mean +- population std over the runs.
+mkdir -p "$tmp/second"
+cp "$tmp/stale/exploitability.csv" "$tmp/stale/exploit_final.json" "$tmp/second/"
+echo '{"iteration": 1, "exploitability": 0.3, "gain_ego": 0.2, "gain_opp": 0.1}' \
+  > "$tmp/stale/exploit_1_t.json"
+echo '{"iteration": 1, "exploitability": 0.5, "gain_ego": 0.4, "gain_opp": 0.1}' \
+  > "$tmp/second/exploit_1_t.json"
+echo '{"iteration": 3, "exploitability": 0.9, "gain_ego": 0.4, "gain_opp": 0.5}' \
+  > "$tmp/stale/exploit_3_t.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" "$tmp/second" \
+     --checks-over 'exploit_{k}_t.json' > "$tmp/out" 2>&1 ||
+   ! grep -qF "| 1 | 0.300 (0.200, 0.100) | 0.500 (0.400, 0.100) | 0.400 +- 0.100 |" "$tmp/out" ||
+   grep -qF "| 3 |" "$tmp/out"; then
+  echo "FAIL exploitability_table --checks-over:"; cat "$tmp/out"; fail=1
+fi
+expect_error exploitability_table_checks_over_none "no iteration has a check exploit_{k}_u.json" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over 'exploit_{k}_u.json'
+expect_error exploitability_table_checks_over_k "--checks-over names a file in each run folder with {k}" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over exploit_temps.json
+echo '{"iteration": 2, "exploitability": 0.3, "gain_ego": 0.2, "gain_opp": 0.1}' \
+  > "$tmp/second/exploit_1_t.json"
+expect_error exploitability_table_checks_over_iteration "checked iteration 2, not the 1 of its name" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/second" --checks-over 'exploit_{k}_t.json'
 # trajectory_ranges.py: min, max and the share outside a bound, per player; bad bounds and
 # unknown columns are named.
 printf '%s\n' "sample,opponent,ego_component,opp_component,rho,t,player,x,delta,a0" \
