@@ -146,19 +146,42 @@ echo '{"iteration": 1, "exploitability": 0.5, "gain_ego": 0.4, "gain_opp": 0.1}'
   > "$tmp/second/exploit_1_t.json"
 echo '{"iteration": 3, "exploitability": 0.9, "gain_ego": 0.4, "gain_opp": 0.5}' \
   > "$tmp/stale/exploit_3_t.json"
+# Not of the pattern: '.' is no wildcard, and k has no leading zeros.
+for d in stale second; do
+  echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.4, "gain_opp": 0.5}' \
+    > "$tmp/$d/exploit_2_tXjson"
+  echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.4, "gain_opp": 0.5}' \
+    > "$tmp/$d/exploit_02_t.json"
+done
 if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" "$tmp/second" \
      --checks-over 'exploit_{k}_t.json' > "$tmp/out" 2>&1 ||
    ! grep -qF "| 1 | 0.300 (0.200, 0.100) | 0.500 (0.400, 0.100) | 0.400 +- 0.100 |" "$tmp/out" ||
-   grep -qF "| 3 |" "$tmp/out"; then
+   grep -qF "| 3 |" "$tmp/out" || grep -qF "| 2 |" "$tmp/out"; then
   echo "FAIL exploitability_table --checks-over:"; cat "$tmp/out"; fail=1
 fi
+# Refusals name the problem and print no table.
 expect_error exploitability_table_checks_over_none "no iteration has a check exploit_{k}_u.json" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over 'exploit_{k}_u.json'
-expect_error exploitability_table_checks_over_k "--checks-over names a file in each run folder with {k}" \
+rm "$tmp/second/exploit_1_t.json"
+echo '{"iteration": 4, "exploitability": 0.9, "gain_ego": 0.4, "gain_opp": 0.5}' \
+  > "$tmp/second/exploit_4_t.json"
+expect_error exploitability_table_checks_over_disjoint "no iteration has a check exploit_{k}_t.json" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" "$tmp/second" \
+  --checks-over 'exploit_{k}_t.json'
+[ -s "$tmp/out" ] && { echo "FAIL exploitability_table_checks_over_disjoint printed:"; cat "$tmp/out"; fail=1; }
+expect_error exploitability_table_checks_over_k "--checks-over names a file in each run folder with one {k}" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over exploit_temps.json
+expect_error exploitability_table_checks_over_path "--checks-over names a file in each run folder" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over '../exploit_{k}.json'
 echo '{"iteration": 2, "exploitability": 0.3, "gain_ego": 0.2, "gain_opp": 0.1}' \
   > "$tmp/second/exploit_1_t.json"
 expect_error exploitability_table_checks_over_iteration "checked iteration 2, not the 1 of its name" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/second" --checks-over 'exploit_{k}_t.json'
+echo '{"iteration": 1, "exploitability": 0.3' > "$tmp/second/exploit_1_t.json"
+expect_error exploitability_table_checks_over_json "$tmp/second/exploit_1_t.json is not a check's JSON" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/second" --checks-over 'exploit_{k}_t.json'
+echo '{"iteration": 1, "exploitability": 0.3}' > "$tmp/second/exploit_1_t.json"
+expect_error exploitability_table_checks_over_keys "exploit_1_t.json is not a check's JSON: it lacks gain_ego, gain_opp" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/second" --checks-over 'exploit_{k}_t.json'
 # trajectory_ranges.py: min, max and the share outside a bound, per player; bad bounds and
 # unknown columns are named.
