@@ -287,7 +287,8 @@ INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
                          ::testing::Values("restricted_game_vehicles_52.txt",
                                            "restricted_game_vehicles_33.txt",
                                            "restricted_game_vehicles_127.txt",
-                                           "restricted_game_vehicles_393.csv"));
+                                           "restricted_game_vehicles_393.csv",
+                                           "restricted_game_vehicles_449.csv"));
 
 // Drones pair 4 of a --keep-restarts 4 run at iteration 73 (Session 15; written by
 // `stlgame --threads 1 meta-game --iteration 73`): 293 x 293, many near-duplicate
@@ -327,6 +328,25 @@ TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
   const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 8, 109, LpScope::kSubgames);
   EXPECT_NEAR(mean.value, s.value, 1e-9);
   EXPECT_LT(mean.equilibria, 8) << "the stalled copy is left out";
+  EXPECT_GT(mean.equilibria, 1);
+}
+
+// Vehicles pair 4 of the saturated-step `nashsampled` run at its iteration 112 (Session 27;
+// written by `stlgame --threads 1 meta-game` on a copy of the run whose state.json named
+// the iteration's 4 new members): 449 x 449. The run stopped there: the primal simplex
+// ended with optimal reduced costs at a basis whose basic values reached -3.4e-5 (a
+// well-conditioned one), and the vertex missed the certificate by 6.4e-6, on subgames and
+// on the whole game alike. Dual simplex pivots now restore feasibility at the end.
+TEST(ZeroSumSolver, InfeasibleEndOfThePrimalSimplexIsRepaired449) {
+  const size_t m = 449, n = 449;
+  const std::vector<double> a = read_square_game("restricted_game_vehicles_449.csv", m);
+  const ZeroSumSolution whole = solve_zero_sum(a, m, n, LpScope::kWholeGame);
+  EXPECT_NEAR(whole.value, -0.02420503, 1e-8);
+  const ZeroSumSolution sub = solve_zero_sum(a, m, n, LpScope::kSubgames);
+  EXPECT_NEAR(sub.value, whole.value, 1e-10);
+  // The run's own solve: the mean of 8 equilibria, seeded with the iteration (112).
+  const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 8, 112);
+  EXPECT_NEAR(mean.value, whole.value, 1e-10);
   EXPECT_GT(mean.equilibria, 1);
 }
 

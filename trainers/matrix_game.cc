@@ -30,7 +30,9 @@ using RowMajorMap =
 constexpr double kPivotTol = 1e-9;
 constexpr double kCostTol = 1e-11;  // reduced costs above -kCostTol count as optimal
 constexpr double kTieTol = 1e-12;   // ratio-test entries this close (relative) are tied
-constexpr int kRefreshEvery = 32;   // pivots between reinversions
+// A basic value below -kFeasTol makes the basis infeasible (the right-hand side is 1).
+constexpr double kFeasTol = 1e-12;
+constexpr int kRefreshEvery = 32;  // pivots between reinversions
 // A basis whose reciprocal condition number (LU estimate) is below this is numerically
 // singular. Games with strategies 1e-7 apart have legitimately ill-conditioned optimal
 // bases, far above it; a pivot whose element was above kPivotTol in the running tableau
@@ -109,6 +111,42 @@ class Tableau {
       if (leave < 0 || lexicographically_less(i, leave, enter)) leave = i;
     }
     return leave;
+  }
+
+  // The row of the basic variable furthest below zero (by more than kFeasTol), or -1 when
+  // the basis is feasible. The primal ratio test skips pivot elements up to kPivotTol, and a
+  // skipped row at a degenerate 0 goes below zero by its element times the step, which a
+  // small pivot elsewhere can make large: a 449 x 449 vehicles game ended the primal simplex
+  // at -3.4e-5 (tests/data/restricted_game_vehicles_449.csv).
+  Eigen::Index infeasible_row() const {
+    Eigen::Index row = -1;
+    double most = -kFeasTol;
+    for (Eigen::Index i = 0; i < m_; ++i) {
+      if (t_(i, n_ + m_) < most) {
+        most = t_(i, n_ + m_);
+        row = i;
+      }
+    }
+    return row;
+  }
+
+  // The dual simplex's ratio test for the infeasible row `leave`: among the columns whose
+  // entry in it is below -kPivotTol, the one with the smallest reduced cost / -entry (ties:
+  // the lowest index), so every reduced cost stays >= 0 and the basic value rises to >= 0.
+  // -1 if there is none (the LP would be infeasible, which B > 0 rules out).
+  Eigen::Index dual_entering(Eigen::Index leave) const {
+    Eigen::Index enter = -1;
+    double best = 0;
+    for (Eigen::Index j = 0; j < n_ + m_; ++j) {
+      const double e = t_(leave, j);
+      if (e >= -kPivotTol) continue;
+      const double ratio = std::max(t_(m_, j), 0.0) / -e;
+      if (enter < 0 || ratio < best - kTieTol * std::max(1.0, best)) {
+        best = ratio;
+        enter = j;
+      }
+    }
+    return enter;
   }
 
   void pivot(Eigen::Index leave, Eigen::Index enter) {
@@ -250,7 +288,16 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff)
             "internal error: the simplex stalled: every improving column leaves the basis "
             "near-singular (a degenerate game)");
       }
-      break;
+      // Optimal reduced costs on a fresh tableau. Should round-off in the ratio tests have
+      // left a basic value below zero, dual simplex pivots restore feasibility; they keep
+      // the reduced costs >= 0, and any that round-off breaks send the primal simplex on.
+      const Eigen::Index row = t.infeasible_row();
+      if (row < 0) break;
+      const Eigen::Index col = t.dual_entering(row);
+      STLGAME_CHECK(col >= 0, "the LP is feasible (B > 0), so a dual pivot column exists");
+      t.pivot(row, col);
+      last_enter = col;
+      continue;
     }
     const Eigen::Index leave = t.leaving(enter);
     STLGAME_CHECK(leave >= 0, "the LP is bounded (B > 0), so a pivot row exists");
