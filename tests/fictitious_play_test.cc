@@ -293,9 +293,10 @@ INSTANTIATE_TEST_SUITE_P(ZeroSumSolver, RestrictedGameFromARun,
 // Drones pair 4 of a --keep-restarts 4 run at iteration 73 (Session 15; written by
 // `stlgame --threads 1 meta-game --iteration 73`): 293 x 293, many near-duplicate
 // members. The whole game's LP ended 5.5e-5 from an equilibrium and missed the
-// certificate, which stopped the run; the LP on subgames solves it, and its value is the
-// U(avg, avg) the resumed run logged at that iteration (0.0533160012). Should the whole
-// game's LP ever pass, it must agree.
+// certificate, which stopped the run; the LP on subgames solved it, at the U(avg, avg) the
+// resumed run logged at that iteration (0.0533160012). The whole game's miss was the
+// primal simplex's infeasible end of the 449 x 449 game below; since Session 27's dual
+// simplex pivots the whole game certifies too, at the same value.
 TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
   const size_t m = 293, n = 293;
   const std::vector<double> a = read_square_game("restricted_game_drones_293.csv", m);
@@ -303,12 +304,8 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
   EXPECT_NEAR(s.value, 0.0533160012, 1e-8);  // logged as a float32
   EXPECT_EQ(support(s.row), 31);
   EXPECT_EQ(support(s.col), 31);
-  try {
-    const ZeroSumSolution whole = solve_zero_sum(a, m, n, LpScope::kWholeGame);
-    EXPECT_NEAR(whole.value, s.value, 1e-10);
-  } catch (const std::logic_error& e) {
-    EXPECT_NE(std::string(e.what()).find("certificate gap"), std::string::npos) << e.what();
-  }
+  const ZeroSumSolution whole = solve_zero_sum(a, m, n, LpScope::kWholeGame);
+  EXPECT_NEAR(whole.value, s.value, 1e-10);
 }
 
 // Vehicles pair 4 of the `nashsampled` run at its iteration 108 (Session 17; written by
