@@ -26,8 +26,9 @@ enum class LpScope { kSubgames, kWholeGame };
 // A Nash equilibrium of the zero-sum game where the row player maximises row^T A col,
 // A row-major with `rows` x `cols` finite entries. Solved exactly as a linear program
 // (dense simplex with the most-negative reduced cost entering and the lexicographic
-// ratio test, so it cannot cycle on degenerate games, and reinversion from the basis, so
-// round-off does not build up); the result is
+// ratio test, so it cannot cycle on degenerate games, reinversion from the basis, so
+// round-off does not build up, and dual simplex pivots should its end be infeasible by
+// round-off); the result is
 // checked to be an equilibrium to 1e-9 of A's range. Among several equilibria it returns
 // a vertex of the polytope.
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
