@@ -331,9 +331,9 @@ TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
 // Vehicles pair 4 of the saturated-step `nashsampled` run at its iteration 112 (Session 27;
 // written by `stlgame --threads 1 meta-game` on a copy of the run whose state.json named
 // the iteration's 4 new members): 449 x 449. The run stopped there: the primal simplex
-// ended with optimal reduced costs at a basis whose basic values reached -3.4e-5 (a
-// well-conditioned one), and the vertex missed the certificate by 6.4e-6, on subgames and
-// on the whole game alike. Dual simplex pivots now restore feasibility at the end.
+// ended with optimal reduced costs at a basis with a negative basic value, and the vertex
+// missed the certificate by 6.4e-6, on subgames and on the whole game alike. Dual simplex
+// pivots now restore feasibility at the end.
 TEST(ZeroSumSolver, InfeasibleEndOfThePrimalSimplexIsRepaired449) {
   const size_t m = 449, n = 449;
   const std::vector<double> a = read_square_game("restricted_game_vehicles_449.csv", m);

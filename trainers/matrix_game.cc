@@ -114,10 +114,10 @@ class Tableau {
   }
 
   // The row of the basic variable furthest below zero (by more than kFeasTol), or -1 when
-  // the basis is feasible. The primal ratio test skips pivot elements up to kPivotTol, and a
-  // skipped row at a degenerate 0 goes below zero by its element times the step, which a
-  // small pivot elsewhere can make large: a 449 x 449 vehicles game ended the primal simplex
-  // at -3.4e-5 (tests/data/restricted_game_vehicles_449.csv).
+  // the basis is feasible. Round-off can leave one: the primal ratio test skips pivot
+  // elements up to kPivotTol, and a skipped row at a degenerate 0 goes below zero by its
+  // element times the step (a 449 x 449 vehicles game ended the primal simplex at an
+  // infeasible basis: tests/data/restricted_game_vehicles_449.csv).
   Eigen::Index infeasible_row() const {
     Eigen::Index row = -1;
     double most = -kFeasTol;
