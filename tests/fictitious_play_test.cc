@@ -337,13 +337,10 @@ TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
 TEST(ZeroSumSolver, InfeasibleEndOfThePrimalSimplexIsRepaired449) {
   const size_t m = 449, n = 449;
   const std::vector<double> a = read_square_game("restricted_game_vehicles_449.csv", m);
-  const ZeroSumSolution whole = solve_zero_sum(a, m, n, LpScope::kWholeGame);
-  EXPECT_NEAR(whole.value, -0.02420503, 1e-8);
-  const ZeroSumSolution sub = solve_zero_sum(a, m, n, LpScope::kSubgames);
-  EXPECT_NEAR(sub.value, whole.value, 1e-10);
-  // The run's own solve: the mean of 8 equilibria, seeded with the iteration (112).
+  // The run's own solve: the mean of 8 equilibria, seeded with the iteration (112). (Both
+  // scopes' single vertices are a case of RestrictedGameFromARun.)
   const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 8, 112);
-  EXPECT_NEAR(mean.value, whole.value, 1e-10);
+  EXPECT_NEAR(mean.value, -0.02420503, 1e-8);
   EXPECT_GT(mean.equilibria, 1);
 }
 
