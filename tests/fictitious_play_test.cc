@@ -209,7 +209,9 @@ TEST(ZeroSumSolver, DegenerateAndRandomGamesGiveCertifiedEquilibria) {
 // after pivoting on an element near 1e-12, 127 x 127 stalled under Bland's rule, and
 // 393 x 393 (pair 3 of a --keep-restarts 4 run, iteration 98; written by `stlgame
 // --threads 1 meta-game`) pivoted on an element that was round-off in the true tableau,
-// so its basis went singular (reciprocal condition 1e-17) and the optimum NaN. Files:
+// so its basis went singular (reciprocal condition 1e-17) and the optimum NaN, and
+// 449 x 449 (InfeasibleEndOfThePrimalSimplexIsRepaired449, below) ended the primal
+// simplex at an infeasible basis, 6.4e-6 from an equilibrium. Files:
 // "m n" and the row-major entries (.txt), or a meta-game CSV (.csv, whose float32 values
 // read back exactly as floats).
 std::vector<double> read_game(const std::string& name, size_t& m, size_t& n) {
