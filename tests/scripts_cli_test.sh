@@ -67,6 +67,14 @@ printf 'iteration,exploitability\n' >"$tmp/empty/exploitability.csv"
 expect_error plot_exploitability_empty_run "has no iterations" \
   "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
   --method grad "$tmp/empty"
+printf '%s\n' "iteration,exploitability" "0,1.0" "1,0.5" > "$tmp/two.csv"
+mkdir -p "$tmp/two" && cp "$tmp/two.csv" "$tmp/two/exploitability.csv"
+expect_error plot_exploitability_iterations_short "has 2 iterations, fewer than --iterations 3" \
+  "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
+  --iterations 3 --method grad "$tmp/two"
+expect_error plot_exploitability_check_path "--check names a file in each run folder" \
+  "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
+  --check ../x.json --method grad "$tmp/two"
 if ls "$src"/docs/scripts_cli_test_figure.* >/dev/null 2>&1; then
   echo "FAIL plot_exploitability: wrote docs/scripts_cli_test_figure.* on bad input"; fail=1
   rm -f "$src"/docs/scripts_cli_test_figure.*
@@ -159,6 +167,19 @@ if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" "$tmp/second" 
    grep -qF "| 3 |" "$tmp/out" || grep -qF "| 2 |" "$tmp/out"; then
   echo "FAIL exploitability_table --checks-over:"; cat "$tmp/out"; fail=1
 fi
+# --iterations K: a run read as it was at K (the first K rows, a check of iteration K);
+# one that is shorter, or a check of another iteration, is refused.
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 1 \
+     --check exploit_1_t.json > "$tmp/out" 2>&1 ||
+   ! grep -qF "| 1.000 | 1.000 | 0.300 (0.200, 0.100) | -0.500 |" "$tmp/out"; then
+  echo "FAIL exploitability_table --iterations 1:"; cat "$tmp/out"; fail=1
+fi
+expect_error exploitability_table_iterations_short "has 2 iterations, fewer than --iterations 3" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 3
+expect_error exploitability_table_iterations_check "checked iteration 2, not the --iterations 1" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 1
+expect_error exploitability_table_iterations_zero "--iterations must be at least 1, not 0" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 0
 # Refusals name the problem and print no table.
 expect_error exploitability_table_checks_over_none "no iteration has a check exploit_{k}_u.json" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over 'exploit_{k}_u.json'
