@@ -75,6 +75,11 @@ expect_error plot_exploitability_iterations_short "has 2 iterations, fewer than 
 expect_error plot_exploitability_check_path "--check names a file in each run folder" \
   "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
   --check ../x.json --method grad "$tmp/two"
+echo '{"iteration": 2, "exploitability": 0.3}' > "$tmp/two/exploit_final.json"
+expect_error plot_exploitability_check_keys "exploit_final.json is not a check's JSON: it lacks gain_ego" \
+  "$py" "$src/benchmarks/plot_exploitability.py" drones --figure scripts_cli_test_figure \
+  --method grad "$tmp/two"
+rm "$tmp/two/exploit_final.json"
 if ls "$src"/docs/scripts_cli_test_figure.* >/dev/null 2>&1; then
   echo "FAIL plot_exploitability: wrote docs/scripts_cli_test_figure.* on bad input"; fail=1
   rm -f "$src"/docs/scripts_cli_test_figure.*
@@ -94,6 +99,29 @@ many = ["grad-nashtop", "grad-newvariant", "ppo-other"] + [f"grad-v{c}x" for c i
 taken = {c for _, c in p.legend_entries(many).values()}
 assert not taken & set(p.REFERENCE_COLORS.values()), taken' "$src/benchmarks"; then
   echo "FAIL plot_exploitability legend_entries"; fail=1
+fi
+# A curve drawn to n iterations averages only the checks of iteration n: here a 2-iteration
+# run with a check of its end (0.9) and one of iteration 1 (0.3), and the check's
+# semantics are named.
+mkdir -p "$tmp/p1"
+printf '%s\n' "iteration,exploitability,average_value,wall_seconds,simulated_steps,cumulative_simulated_steps" \
+  "0,1.0,-0.5,1.0,10,10" "1,0.5,-0.4,1.0,10,20" > "$tmp/p1/exploitability.csv"
+echo '{"iteration": 2, "exploitability": 0.9, "gain_ego": 0.5, "gain_opp": 0.4, "restarts": 4, "epochs": 200}' \
+  > "$tmp/p1/exploit_final.json"
+echo '{"iteration": 1, "exploitability": 0.3, "gain_ego": 0.2, "gain_opp": 0.1, "restarts": 4, "epochs": 200,
+  "train_semantics": [{"semantics": "lse", "temperature": 10.0}, {"semantics": "hard", "temperature": 1.0}]}' \
+  > "$tmp/p1/exploit_1_t.json"
+if ! "$py" -c 'import sys; sys.path.insert(0, sys.argv[1]); import plot_exploitability as p
+run = sys.argv[2]
+assert p.summarize("m", [run], 2, "exploit_final.json") == [0.9]
+assert p.summarize("m", [run], 1, "exploit_final.json") == []
+assert p.summarize("m", [run], 1, "exploit_1_t.json") == [0.3]
+assert p.drawn_length("m", [run, run], None) == 2 and p.drawn_length("m", [run], 1) == 1
+import json
+kind = p.check_kind(json.load(open(run + "/exploit_1_t.json")))
+assert kind.endswith("each restart under LSE k = 10 and hard"), kind' "$src/benchmarks" "$tmp/p1" \
+     > "$tmp/out" 2>&1; then
+  echo "FAIL plot_exploitability summarize at an iteration:"; cat "$tmp/out"; fail=1
 fi
 expect_error exploitability_table_missing "exploit_final.json does not exist" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/empty"
@@ -180,6 +208,23 @@ expect_error exploitability_table_iterations_check "checked iteration 2, not the
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 1
 expect_error exploitability_table_iterations_zero "--iterations must be at least 1, not 0" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 0
+# ... and --checks-over then lists the iterations up to K only (1, not 3).
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --iterations 1 \
+     --check exploit_1_t.json --checks-over 'exploit_{k}_t.json' > "$tmp/out" 2>&1 ||
+   ! grep -qF "| 1 | 0.300 (0.200, 0.100) | 0.300 +- 0.000 |" "$tmp/out" || grep -qF "| 3 |" "$tmp/out"; then
+  echo "FAIL exploitability_table --iterations 1 --checks-over:"; cat "$tmp/out"; fail=1
+fi
+# A run that went on past K: its support is of later averages (state.json), so it is left
+# out, and its steps and wall are those of its first K rows.
+mkdir -p "$tmp/long"
+cp "$tmp/stale/exploitability.csv" "$tmp/stale/exploit_1_t.json" "$tmp/stale/exploit_final.json" "$tmp/long/"
+echo '{"ego_weights": [0.5, 0.5], "opp_weights": [1.0, 0.0]}' > "$tmp/long/state.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/long" --iterations 1 \
+     --check exploit_1_t.json > "$tmp/out" 2>&1 || ! grep -qF "| -0.500 | - | 10 | 1 s |" "$tmp/out" ||
+   ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/long" > "$tmp/out" 2>&1 ||
+   ! grep -qF "| -0.400 | 2 / 1 | 20 | 2 s |" "$tmp/out"; then
+  echo "FAIL exploitability_table --iterations 1 on a longer run:"; cat "$tmp/out"; fail=1
+fi
 # Refusals name the problem and print no table.
 expect_error exploitability_table_checks_over_none "no iteration has a check exploit_{k}_u.json" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --checks-over 'exploit_{k}_u.json'
