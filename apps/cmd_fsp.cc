@@ -365,7 +365,7 @@ void run_fsp(FspArgs args) {
   const auto start = std::chrono::steady_clock::now();
   int done = 0;
   trainers::FspOptions options{config.iterations, trainers::parse_averaging_rule(config.averaging),
-                               config.nash_equilibria};
+                               config.nash_equilibria, config.nash_step};
   progress.begin_iteration(state.next_iteration());
   state = trainers::run_fictitious_play(
       problem, options, state,
@@ -468,11 +468,14 @@ void run_exploit(const ExploitArgs& args) {
   problem.load_populations_from(dir + "/policies", run.population_size(k));
   Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
+  const std::string against = args.weights.empty()
+                                  ? "the averages of iteration " + std::to_string(k)
+                                  : "the mixtures of " + args.weights +
+                                        " over the populations of iteration " + std::to_string(k);
   std::fprintf(stderr,
                "[exploit] training fresh BRs (%d restarts from scratch + %d from the best "
-               "population members x %d epochs, each under %zu training semantics) against the "
-               "averages of iteration %d\n",
-               args.restarts, seeded, br.epochs, br.train_semantics.size(), k);
+               "population members x %d epochs, each under %zu training semantics) against %s\n",
+               args.restarts, seeded, br.epochs, br.train_semantics.size(), against.c_str());
   // Iteration k of the same loop, from the averages it started with, computes exactly the
   // quantities the run logged; the averaging update that would follow is not needed.
   const trainers::IterationSummary s =
@@ -689,6 +692,11 @@ void register_fsp_command(CLI::App& app) {
                   "with --averaging nash: the averages are the mean of N equilibria of the "
                   "restricted game (its LP vertex and N-1 from shuffled copies), not one "
                   "vertex (docs/fsp.md)")
+      ->capture_default_str();
+  cmd->add_option("--nash-step", c.nash_step,
+                  "with --averaging nash: the averages move this step toward the restricted "
+                  "game's equilibrium, avg = (1 - s) avg + s Nash (1: the equilibrium itself; "
+                  "docs/fsp.md)")
       ->capture_default_str();
   cmd->add_option("--warm-start-from", c.warm_start_from,
                   "with --warm-start: previous (the previous BR) | best (the member that does "

@@ -63,6 +63,7 @@ void visit(Self& c, Visitor&& v) {
   v("warm_start_members", c.warm_start_members);
   v("keep_restarts", c.keep_restarts);
   v("nash_equilibria", c.nash_equilibria);
+  v("nash_step", c.nash_step);
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
@@ -156,6 +157,11 @@ void FspConfig::validate() const {
   if (nash_equilibria > 1 && averaging != "nash") {
     throw UserError("--nash-equilibria " + std::to_string(nash_equilibria) +
                     " needs --averaging nash: the '" + averaging + "' rule solves no game");
+  }
+  if (!(nash_step > 0 && nash_step <= 1)) throw UserError("--nash-step must be in (0, 1]");
+  if (nash_step != 1.0 && averaging != "nash") {
+    throw UserError("--nash-step below 1 needs --averaging nash: the '" + averaging +
+                    "' rule solves no game");
   }
   if (keep_restarts > 1 && br != "grad") {
     throw UserError("--keep-restarts applies to --br grad only: a PPO BR has one policy");

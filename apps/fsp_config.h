@@ -33,6 +33,7 @@ struct FspConfig {
   int warm_start_members = 1;  // with best: the restarts started from the best members
   int keep_restarts = 1;       // population members per BR: the BR and its best runners-up
   int nash_equilibria = 1;     // with averaging nash: equilibria averaged (1: the LP's vertex)
+  double nash_step = 1.0;      // with averaging nash: the averages' step toward the equilibrium
   std::string train_semantics = "lse";
   // LSE temperatures; with several, every BR initialisation trains once at each (the
   // file holds a number for one, a list for several).

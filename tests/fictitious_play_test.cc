@@ -430,6 +430,34 @@ TEST(FictitiousPlay, RestrictedNashRuleWithSeveralEquilibriaSpreadsOverCopies) {
   EXPECT_EQ(support(vertex.ego_weights), 3);
 }
 
+TEST(FictitiousPlay, NashStepMovesTheAveragesPartWayToTheEquilibrium) {
+  // --nash-step 0.5 on rock-paper-scissors. Iteration 0: R vs R, both BRs are P (E = 2);
+  // the restricted game {R, P} has the pure equilibrium P, so the averages become
+  // 0.5 R + 0.5 P. Against that the best reply is P: U(P, avg) = 0.5, U(avg, avg) = 0 and
+  // U(avg, P) = -0.5, so E_1 = 1. From iteration 3 on the populations hold all three
+  // actions and the equilibrium is uniform, so the averages approach it by half the
+  // distance per iteration.
+  MatrixGame game(rock_paper_scissors());
+  FspOptions options;
+  options.iterations = 16;
+  options.averaging = AveragingRule::kRestrictedNash;
+  options.nash_step = 0.5;
+  const FspState state = run_fictitious_play(game, options, FspState{});
+  EXPECT_DOUBLE_EQ(state.history[0].exploitability, 2.0);
+  EXPECT_EQ(state.history[1].ego_average, (std::vector<double>{0.5, 0.5}));
+  EXPECT_DOUBLE_EQ(state.history[1].gain_ego, 0.5);
+  EXPECT_DOUBLE_EQ(state.history[1].gain_opp, 0.5);
+  EXPECT_DOUBLE_EQ(state.history[1].exploitability, 1.0);
+  EXPECT_GT(state.history[5].exploitability, 1e-3);  // a step, not a jump: still exploitable
+  EXPECT_LT(state.history[15].exploitability, 1e-3);
+  const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 3);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(x(i), 1.0 / 3.0, 1e-3);
+  // The update is (1 - s) avg + s Nash, the old average padded with zeros.
+  EXPECT_EQ(stepped_weights({1.0}, {0.0, 1.0}, 0.5), (std::vector<double>{0.5, 0.5}));
+  EXPECT_EQ(stepped_weights({0.5, 0.5}, {0.0, 0.0, 1.0}, 1.0),
+            (std::vector<double>{0.0, 0.0, 1.0}));
+}
+
 TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {
   MatrixGame game(biased_matching_pennies());
   const FspState state = play(game, 5, AveragingRule::kRestrictedNash);

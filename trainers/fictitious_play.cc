@@ -62,6 +62,18 @@ std::vector<double> updated_weights(const std::vector<double>& weights, int k, A
   return out;
 }
 
+std::vector<double> stepped_weights(const std::vector<double>& previous,
+                                    const std::vector<double>& target, double step) {
+  STLGAME_CHECK(step > 0 && step <= 1, "a step in (0, 1]");
+  STLGAME_CHECK(previous.size() <= target.size(), "populations only grow");
+  std::vector<double> out(target.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    const double before = i < previous.size() ? previous[i] : 0.0;
+    out[i] = step == 1.0 ? target[i] : (1.0 - step) * before + step * target[i];
+  }
+  return out;
+}
+
 namespace {
 // The mixture of n entries that puts all weight on entry i.
 std::vector<double> pure(size_t i, size_t n) {
@@ -118,14 +130,18 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
                 "population sizes must match the history");
   STLGAME_CHECK(m == 1 || options.averaging == AveragingRule::kRestrictedNash,
                 "several members per iteration need the nash rule");
+  STLGAME_CHECK(options.nash_step == 1.0 || options.averaging == AveragingRule::kRestrictedNash,
+                "a Nash step needs the nash rule");
   for (int k = state.next_iteration(); k < options.iterations; ++k) {
     const auto start = std::chrono::steady_clock::now();
     const int64_t steps_before = problem.simulated_steps();
     IterationSummary s = play_iteration(problem, state.ego_weights, state.opp_weights, k);
     if (options.averaging == AveragingRule::kRestrictedNash) {
-      std::tie(state.ego_weights, state.opp_weights) =
+      auto [ego, opp] =
           restricted_nash_weights(problem.payoff_matrix(), state.ego_weights.size() + m,
                                   state.opp_weights.size() + m, options.nash_equilibria, k + 1);
+      state.ego_weights = stepped_weights(state.ego_weights, ego, options.nash_step);
+      state.opp_weights = stepped_weights(state.opp_weights, opp, options.nash_step);
     } else {
       state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
       state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);

@@ -87,6 +87,11 @@ struct FspOptions {
   // With kRestrictedNash: the averages are the mean of this many equilibria of the
   // restricted game (solve_zero_sum_central), not the LP's vertex alone.
   int nash_equilibria = 1;
+  // With kRestrictedNash: the averages move this step toward the restricted game's
+  // equilibrium, avg_{k+1} = (1 - step) avg_k + step Nash_{k+1} (1: the equilibrium itself).
+  // A mixture's exploitability is convex in its weights, so the smoothed average is never
+  // more exploitable than the equilibria it mixes are on average (docs/fsp.md).
+  double nash_step = 1.0;
 };
 
 enum class CallbackResult { kContinue, kStop };
@@ -108,6 +113,11 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
 // The averaging rule's weights after appending one BR to a population with `weights`,
 // at iteration k (uniform and gwfp: the rule depends on nothing else).
 std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule);
+
+// (1 - step) * previous + step * target, previous padded with zeros to target's size (a
+// population that has grown since): the --nash-step update.
+std::vector<double> stepped_weights(const std::vector<double>& previous,
+                                    const std::vector<double>& target, double step);
 
 // Both players' restricted-game Nash weights for a payoff matrix [ego x opp], row-major:
 // the averages of iteration k. With equilibria > 1 the mean of that many equilibria
