@@ -559,8 +559,14 @@ void run_meta_game(const MetaGameArgs& args) {
       "j)\n",
       out.c_str(), n, n);
   // Its Nash equilibrium: under --averaging nash, the one the loop found, the averages of
-  // iteration k.
+  // iteration k (with --nash-step s < 1 the averages only moved a step s toward it).
   const trainers::ZeroSumSolution s = trainers::restricted_nash(a, n, n, equilibria, k);
+  if (config.nash_step != 1.0) {
+    std::fprintf(stderr,
+                 "[meta-game] the run's averages moved a step %g toward each iteration's "
+                 "equilibrium (--nash-step), so they are not this equilibrium\n",
+                 config.nash_step);
+  }
   std::printf(
       "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
       equilibria == 1 ? "" : (" (mean of " + std::to_string(s.equilibria) + " equilibria)").c_str(),
