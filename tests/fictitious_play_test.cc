@@ -69,6 +69,17 @@ FspState play(MatrixGame& game, int iterations, AveragingRule rule = AveragingRu
   return run_fictitious_play(game, options, FspState{});
 }
 
+// The same with the nash rule (the double oracle), its averages the mean of `equilibria`
+// equilibria, moved a step `step` toward them (--nash-equilibria, --nash-step).
+FspState play_nash(MatrixGame& game, int iterations, int equilibria, double step = 1.0) {
+  FspOptions options;
+  options.iterations = iterations;
+  options.averaging = AveragingRule::kRestrictedNash;
+  options.nash_equilibria = equilibria;
+  options.nash_step = step;
+  return run_fictitious_play(game, options, FspState{});
+}
+
 Eigen::MatrixXd rock_paper_scissors() {
   Eigen::MatrixXd rps(3, 3);
   rps << 0, -1, 1, 1, 0, -1, -1, 1, 0;
@@ -416,11 +427,7 @@ TEST(FictitiousPlay, RestrictedNashRuleWithSeveralEquilibriaSpreadsOverCopies) {
   // From iteration 2 on, every BR is a copy of an action already in the population, and
   // the mean of 4 equilibria still plays each action 1/3, spread over its copies.
   MatrixGame game(rock_paper_scissors());
-  FspOptions options;
-  options.iterations = 8;
-  options.averaging = AveragingRule::kRestrictedNash;
-  options.nash_equilibria = 4;
-  const FspState state = run_fictitious_play(game, options, FspState{});
+  const FspState state = play_nash(game, 8, 4);
   for (int k = 2; k < 8; ++k) EXPECT_NEAR(state.history[k].exploitability, 0.0, 1e-12) << k;
   const Eigen::VectorXd x = MatrixGame::mixed(state.ego_weights, game.ego(), 3);
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(x(i), 1.0 / 3.0, 1e-12);
@@ -438,11 +445,7 @@ TEST(FictitiousPlay, NashStepMovesTheAveragesPartWayToTheEquilibrium) {
   // actions and the equilibrium is uniform, so the averages approach it by half the
   // distance per iteration.
   MatrixGame game(rock_paper_scissors());
-  FspOptions options;
-  options.iterations = 16;
-  options.averaging = AveragingRule::kRestrictedNash;
-  options.nash_step = 0.5;
-  const FspState state = run_fictitious_play(game, options, FspState{});
+  const FspState state = play_nash(game, 16, 1, 0.5);
   EXPECT_DOUBLE_EQ(state.history[0].exploitability, 2.0);
   EXPECT_EQ(state.history[1].ego_average, (std::vector<double>{0.5, 0.5}));
   EXPECT_DOUBLE_EQ(state.history[1].gain_ego, 0.5);
