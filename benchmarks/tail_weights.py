@@ -10,9 +10,11 @@ DIR:weights=FILE` and `export --weights` read. Iteration K = the run's length is
 final averages (state.json's weights); earlier ones are the averages logged in its
 history, the ones that iteration's BRs were trained against.
 
-Exploitability is convex in each player's mixture (the best answer to a mean is at most
-the mean of the best answers), so the tail average is never more exploitable than the
-mean exploitability of the iterates it averages (docs/fsp.md, "Tail averages").
+In a zero-sum game a profile's exploitability is the sum of the best answers' values
+against each player's mixture (the U(avg, avg) terms cancel), each a maximum of linear
+functions, so it is convex in the profile: the tail average is never more exploitable
+than the mean exploitability of the iterates it averages (docs/fsp.md, "Smoothed
+averages").
 """
 import argparse
 import json

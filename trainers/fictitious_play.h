@@ -89,7 +89,7 @@ struct FspOptions {
   int nash_equilibria = 1;
   // With kRestrictedNash: the averages move this step toward the restricted game's
   // equilibrium, avg_{k+1} = (1 - step) avg_k + step Nash_{k+1} (1: the equilibrium itself).
-  // A mixture's exploitability is convex in its weights, so the smoothed average is never
+  // A profile's exploitability is convex in it (zero-sum), so the smoothed average is never
   // more exploitable than the equilibria it mixes are on average (docs/fsp.md).
   double nash_step = 1.0;
 };
