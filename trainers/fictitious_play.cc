@@ -62,18 +62,6 @@ std::vector<double> updated_weights(const std::vector<double>& weights, int k, A
   return out;
 }
 
-std::vector<double> stepped_weights(const std::vector<double>& previous,
-                                    const std::vector<double>& target, double step) {
-  STLGAME_CHECK(step > 0 && step <= 1, "a step in (0, 1]");
-  STLGAME_CHECK(previous.size() <= target.size(), "populations only grow");
-  std::vector<double> out(target.size());
-  for (size_t i = 0; i < out.size(); ++i) {
-    const double before = i < previous.size() ? previous[i] : 0.0;
-    out[i] = step == 1.0 ? target[i] : (1.0 - step) * before + step * target[i];
-  }
-  return out;
-}
-
 namespace {
 // The mixture of n entries that puts all weight on entry i.
 std::vector<double> pure(size_t i, size_t n) {
@@ -90,6 +78,16 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 }  // namespace
+
+// With step 1 this is target exactly: 0 * previous + 1 * target, the weights being finite.
+std::vector<double> stepped_weights(const std::vector<double>& previous,
+                                    const std::vector<double>& target, double step) {
+  STLGAME_CHECK(step > 0 && step <= 1, "a step in (0, 1]");
+  STLGAME_CHECK(previous.size() <= target.size(), "populations only grow");
+  std::vector<double> out = padded(previous, target.size() - previous.size());
+  for (size_t i = 0; i < out.size(); ++i) out[i] = (1.0 - step) * out[i] + step * target[i];
+  return out;
+}
 
 IterationSummary play_iteration(FspProblem& problem, const std::vector<double>& ego_weights,
                                 const std::vector<double>& opp_weights, int k) {
