@@ -355,7 +355,8 @@ void register_eval_command(CLI::App& app) {
       "--init", args->init,
       "initial-condition pair (0-based; default: the pair the --ego run trained on, else 0)");
   cmd->add_option("--ego", args->ego,
-                  "DIR:avg | DIR:avg=K | DIR:br=K | DIR:brs=I-J | DIR:weights=FILE.csv (meta-game "
+                  "DIR:avg | DIR:avg=K | DIR:avg=I-J (the mean of those averages) | DIR:br=K | "
+                  "DIR:brs=I-J | DIR:weights=FILE.csv (meta-game "
                   "--weights-out) | a TorchScript policy file")
       ->required();
   cmd->add_option("--opp", args->opp,

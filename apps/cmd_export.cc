@@ -1,8 +1,9 @@
 // Commands that write policy files from a run folder:
 //
-//   stlgame export --run DIR --role ego|opp [--iteration k | --br k | --weights F.csv] --out
-//   FILE.pt
-//       a run's average (or one of its BRs) as a self-contained TorchScript module
+//   stlgame export --run DIR --role ego|opp [--iteration k [--tail W] | --br k | --weights F.csv]
+//   --out FILE.pt
+//       a run's average (the mean of its last W averages, or one of its BRs) as a
+//       self-contained TorchScript module
 //       (policies/torchscript_policy.h, docs/torchscript.md);
 //   stlgame br --run DIR --role ego|opp --against SELECTION --out FILE.pt [--temperature T,...]
 //       a fresh gradient best response against a chosen mixture of the other player's
@@ -32,6 +33,7 @@ struct ExportArgs {
   std::string run, role, out;
   int iteration = -1;
   int br = -1;
+  int tail = 1;         // the mean of the last `tail` averages up to the iteration
   std::string weights;  // a mixture file instead of the run's averages
 };
 
@@ -46,8 +48,7 @@ void run_export(const ExportArgs& args) {
   } else if (!args.weights.empty()) {
     sel = parse_run_selection("weights=" + args.weights, "--weights");
   } else {
-    sel = parse_run_selection(args.iteration < 0 ? "avg" : "avg=" + std::to_string(args.iteration),
-                              "--iteration");
+    sel = tail_selection(run, args.iteration, args.tail, "--tail");
   }
   const auto options = at::TensorOptions().dtype(run.br.dtype);
   const policies::MixturePolicy policy = select_policy(run, role, sel, options, flag);
@@ -137,8 +138,14 @@ void register_export_command(CLI::App& app) {
       cmd->add_option("--weights", args->weights,
                       "the role's mixture in this file instead (CSV 'slot,ego,opp', e.g. the "
                       "mean of several equilibria from meta-game --weights-out)");
+  CLI::Option* tail =
+      cmd->add_option("--tail", args->tail,
+                      "the mean of the run's last W averages up to the iteration (W = 10: "
+                      "iterations k-9..k)")
+          ->capture_default_str();
   it->excludes(br);
   weights->excludes(it)->excludes(br);
+  tail->excludes(br)->excludes(weights);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
       ->required();
   cmd->callback([args]() { run_export(*args); });
@@ -153,7 +160,8 @@ void register_br_command(CLI::App& app) {
   cmd->add_option("--run", args->run, "run folder")->required();
   cmd->add_option("--role", args->role, "the player to train: ego | opp")->required();
   cmd->add_option("--against", args->against,
-                  "the other player's policies: avg, avg=K, br=K, brs=I-J (uniform) or "
+                  "the other player's policies: avg, avg=K, avg=I-J (mean of the averages), br=K, "
+                  "brs=I-J (uniform) or "
                   "weights=FILE.csv (meta-game --weights-out)")
       ->required();
   cmd->add_option("--out", args->out, "the TorchScript file to write")->required();

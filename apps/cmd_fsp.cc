@@ -413,6 +413,7 @@ struct ExploitArgs {
   int64_t opponent_samples = 0;     // 0: the exact expectation, whatever the run trained with
   std::vector<double> temperature;  // LSE temperatures of the fresh BRs; empty: the run's
   std::string weights;              // a mixture file (meta-game --weights-out) instead of the run's
+  int tail = 1;                     // the mean of the last `tail` averages up to the iteration
   std::string out;
 };
 
@@ -434,11 +435,13 @@ void run_exploit(const ExploitArgs& args) {
   const std::string out =
       args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
   check_writable(out, "--out");  // before the BRs train, not after
-  // the averages of iteration k, or the mixtures of --weights over its populations
+  // the averages of iteration k, their mean over iterations k - tail + 1..k, or the
+  // mixtures of --weights over its populations
   std::vector<double> ego_weights, opp_weights;
+  const int first = RunFolder::tail_first(k, args.tail, "--tail");
   if (args.weights.empty()) {
-    ego_weights = run.average_weights(k, Role::kEgo);
-    opp_weights = run.average_weights(k, Role::kOpp);
+    ego_weights = run.mean_average_weights(first, k, Role::kEgo);
+    opp_weights = run.mean_average_weights(first, k, Role::kOpp);
   } else {
     std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights);
     if (ego_weights.size() != run.population_size(k)) {
@@ -468,10 +471,12 @@ void run_exploit(const ExploitArgs& args) {
   problem.load_populations_from(dir + "/policies", run.population_size(k));
   Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
-  const std::string against = args.weights.empty()
-                                  ? "the averages of iteration " + std::to_string(k)
-                                  : "the mixtures of " + args.weights +
-                                        " over the populations of iteration " + std::to_string(k);
+  const std::string against = !args.weights.empty()
+                                  ? "the mixtures of " + args.weights +
+                                        " over the populations of iteration " + std::to_string(k)
+                              : first < k ? "the mean of the averages of iterations " +
+                                                std::to_string(first) + ".." + std::to_string(k)
+                                          : "the averages of iteration " + std::to_string(k);
   std::fprintf(stderr,
                "[exploit] training fresh BRs (%d restarts from scratch + %d from the best "
                "population members x %d epochs, each under %zu training semantics) against %s\n",
@@ -486,6 +491,9 @@ void run_exploit(const ExploitArgs& args) {
   j["from_population"] = args.from_population;
   j["population_members"] = seeded;
   j["weights"] = args.weights.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.weights);
+  j["tail"] = args.tail;
+  j["ego_weights"] = ego_weights;  // the mixtures the BRs answered, one weight per slot
+  j["opp_weights"] = opp_weights;
   // Which restart each BR kept: below population_members a seeded one, else from scratch.
   j["best_restart_ego"] = problem.last_best_response(Role::kEgo).best_restart;
   j["best_restart_opp"] = problem.last_best_response(Role::kOpp).best_restart;
@@ -501,7 +509,7 @@ void run_exploit(const ExploitArgs& args) {
   j["opponent_samples"] = br.opponent_samples;
   j["seed"] = args.seed;
   // the run's own estimate, of its own averages only
-  const bool logged = k < done && args.weights.empty();
+  const bool logged = k < done && args.weights.empty() && first == k;
   j["logged_exploitability"] =
       logged ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
              : nlohmann::json(nullptr);
@@ -626,9 +634,15 @@ void register_exploit_command(CLI::App& app) {
                   "train the fresh BRs with LSE at these temperatures (e.g. 10,30,100: every "
                   "initialisation once at each; default: the run's training semantics)")
       ->delimiter(',');
-  cmd->add_option("--weights", args->weights,
-                  "check these mixtures of the iteration's populations instead of the run's "
-                  "averages: a CSV 'slot,ego,opp' (stlgame meta-game --weights-out)");
+  CLI::Option* weights =
+      cmd->add_option("--weights", args->weights,
+                      "check these mixtures of the iteration's populations instead of the run's "
+                      "averages: a CSV 'slot,ego,opp' (stlgame meta-game --weights-out)");
+  cmd->add_option("--tail", args->tail,
+                  "check the mean of the run's last W averages up to the iteration (W = 10: "
+                  "iterations k-9..k) instead of the averages of iteration k alone")
+      ->capture_default_str()
+      ->excludes(weights);
   cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
   cmd->callback([args]() { run_exploit(*args); });
 }

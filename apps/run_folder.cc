@@ -253,6 +253,28 @@ std::vector<double> RunFolder::average_weights(int k, Role role) const {
   return weights;
 }
 
+std::vector<double> RunFolder::mean_average_weights(int first, int last, Role role) const {
+  STLGAME_CHECK(0 <= first && first <= last && last <= done(), "iterations within the run");
+  if (first == last) return average_weights(last, role);
+  const double window = static_cast<double>(last - first + 1);
+  std::vector<double> mean(population_size(last), 0.0);
+  for (int i = first; i <= last; ++i) {
+    const std::vector<double> w = average_weights(i, role);
+    STLGAME_CHECK(w.size() <= mean.size(), "populations that only grow");
+    for (size_t j = 0; j < w.size(); ++j) mean[j] += w[j] / window;
+  }
+  return mean;
+}
+
+int RunFolder::tail_first(int k, int window, const std::string& flag) {
+  if (window < 1 || window > k + 1) {
+    throw UserError(flag + " " + std::to_string(window) + " must be in 1.." +
+                    std::to_string(k + 1) + ": the averages of iterations 0.." + std::to_string(k) +
+                    " end at iteration " + std::to_string(k));
+  }
+  return k - window + 1;
+}
+
 policies::LstmStack RunFolder::policy(Role role, int index, at::TensorOptions options) const {
   return policies::LstmStack::load(
       trainers::StlFspProblem::policy_path(dir + "/policies", role, static_cast<size_t>(index)),
@@ -281,26 +303,49 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
   const size_t eq = text.find('=');
   const std::string key = text.substr(0, eq);
   const std::string value = eq == std::string::npos ? "" : text.substr(eq + 1);
+  // K or I-J (I <= J) after "key="
+  const auto parse_range = [&]() {
+    const size_t dash = value.find('-');
+    if (dash == std::string::npos) {
+      sel.first = sel.last = parse_index(value, text, what);
+      return;
+    }
+    sel.first = parse_index(value.substr(0, dash), text, what);
+    sel.last = parse_index(value.substr(dash + 1), text, what);
+    if (sel.first > sel.last) {
+      throw UserError(what + " '" + text + "': I must be <= J in " + key + "=I-J");
+    }
+  };
   if (key == "avg") {
     sel.kind = RunSelection::Kind::kAverage;
-    if (eq != std::string::npos) sel.first = parse_index(value, text, what);
+    if (eq != std::string::npos) parse_range();
   } else if (key == "br" && eq != std::string::npos) {
     sel.kind = RunSelection::Kind::kBestResponse;
     sel.first = sel.last = parse_index(value, text, what);
   } else if (key == "brs" && eq != std::string::npos) {
     sel.kind = RunSelection::Kind::kBestResponses;
-    const size_t dash = value.find('-');
-    if (dash == std::string::npos) throw UserError(what + " '" + text + "': expected brs=I-J");
-    sel.first = parse_index(value.substr(0, dash), text, what);
-    sel.last = parse_index(value.substr(dash + 1), text, what);
-    if (sel.first > sel.last) throw UserError(what + " '" + text + "': I must be <= J in brs=I-J");
+    if (value.find('-') == std::string::npos) {
+      throw UserError(what + " '" + text + "': expected brs=I-J");
+    }
+    parse_range();
   } else if (key == "weights" && !value.empty()) {
     sel.kind = RunSelection::Kind::kWeights;
     sel.path = value;
   } else {
-    throw UserError(what + " '" + text + "': expected avg, avg=K, br=K, brs=I-J or weights=FILE");
+    throw UserError(what + " '" + text +
+                    "': expected avg, avg=K, avg=I-J, br=K, brs=I-J or weights=FILE");
   }
   return sel;
+}
+
+RunSelection tail_selection(const RunFolder& run, int k, int window, const std::string& flag) {
+  if (window == 1) return parse_run_selection(k < 0 ? "avg" : "avg=" + std::to_string(k), flag);
+  const int last = run.iteration(k);
+  const int first = RunFolder::tail_first(last, window, flag);
+  return parse_run_selection(first == last
+                                 ? "avg=" + std::to_string(last)
+                                 : "avg=" + std::to_string(first) + "-" + std::to_string(last),
+                             flag);
 }
 
 policies::MixturePolicy select_policy(const RunFolder& run, Role role, const RunSelection& sel,
@@ -317,9 +362,11 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
   std::vector<double> weights;
   switch (sel.kind) {
     case RunSelection::Kind::kAverage: {
-      const int k = sel.first < 0 ? run.done() : sel.first;
-      check(k, "iteration");
-      weights = run.average_weights(k, role);
+      const int first = sel.first < 0 ? run.done() : sel.first;
+      const int last = sel.last < 0 ? run.done() : sel.last;
+      check(first, "iteration");
+      check(last, "iteration");
+      weights = run.mean_average_weights(first, last, role);
       for (size_t i = 0; i < weights.size(); ++i) {
         parts.push_back(run.policy(role, static_cast<int>(i), options));
       }
@@ -355,7 +402,12 @@ std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {
   std::string s = run.dir + ":" + sel.text + " (" + trainers::to_string(role);
   switch (sel.kind) {
     case RunSelection::Kind::kAverage:
-      s += ", the average of iteration " + std::to_string(sel.first < 0 ? run.done() : sel.first);
+      if (sel.first == sel.last) {
+        s += ", the average of iteration " + std::to_string(sel.first < 0 ? run.done() : sel.first);
+      } else {
+        s += ", the mean of the averages of iterations " + std::to_string(sel.first) + ".." +
+             std::to_string(sel.last);
+      }
       break;
     case RunSelection::Kind::kBestResponse:
       s += sel.first == 0 ? ", the initial random policy"

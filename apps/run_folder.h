@@ -6,6 +6,9 @@
 //   avg       the final average (weights of the last finished iteration)
 //   avg=k     the averages of iteration k (k FSP updates: the first 1 + N k population
 //             members, N = keep_restarts, 1 by default), k in 0..done
+//   avg=i-j   the mean of the averages of iterations i..j (a tail mean: a mixture over the
+//             populations of iteration j, never more exploitable than those averages are
+//             on average, docs/fsp.md "Smoothed averages")
 //   br=k      the single policy of the BR computed in FSP iteration k - 1 (k >= 1:
 //             policies/ROLE_00s.pt with s = 1 + N (k - 1), s = k when N = 1; 0: the
 //             initial random policy). The runners-up kept by --keep-restarts are the
@@ -76,19 +79,31 @@ struct RunFolder {
   // answered, as logged in state.json (k = done: the final averages). State files from
   // before that log rebuild them; under the 'nash' rule by solving the restricted game.
   std::vector<double> average_weights(int k, trainers::Role role) const;
+  // The mean of `role`'s averages of iterations first..last (0 <= first <= last <= done),
+  // over the population_size(last) slots: the averages of an iteration weight only the
+  // members it had, and the populations only grow.
+  std::vector<double> mean_average_weights(int first, int last, trainers::Role role) const;
+  // The first iteration of the tail mean of the `window` averages ending at iteration k;
+  // UserError naming `flag` unless 1 <= window <= k + 1.
+  static int tail_first(int k, int window, const std::string& flag);
   policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
 };
 
 struct RunSelection {
   enum class Kind { kAverage, kBestResponse, kBestResponses, kWeights };
   Kind kind = Kind::kAverage;
-  int first = -1, last = -1;  // avg=k: first = k (-1: the final); br=k: k; brs=i-j: i, j
-  std::string path;           // weights=FILE: a mixture file (read_weights_csv)
+  // avg: -1, -1 (the final); avg=k: k, k; avg=i-j: i, j (the mean of the averages);
+  // br=k: k, k; brs=i-j: i, j
+  int first = -1, last = -1;
+  std::string path;  // weights=FILE: a mixture file (read_weights_csv)
   std::string text;
 };
 
 // Parses a selection string (see above); UserError naming `what` otherwise.
 RunSelection parse_run_selection(const std::string& text, const std::string& what);
+// The selection of the mean of the `window` averages ending at iteration k (-1: the final
+// averages; window 1: avg=k alone), as a command's --iteration and --tail name it.
+RunSelection tail_selection(const RunFolder& run, int k, int window, const std::string& flag);
 
 // The selected mixture of `role`'s policies (a single policy is a mixture of one).
 // UserError if an index is out of the run's range.

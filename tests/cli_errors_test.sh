@@ -177,7 +177,7 @@ expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario
 # Every output path is checked before the episodes run: no JSON without its plot.
 expect_error eval_plot_folder "--plot '$tmp/none/p.png': cannot write into folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --out "$tmp/eval.json" --plot "$tmp/none/p.png"
 [ -e "$tmp/eval.json" ] && { echo "FAIL eval_plot_folder: wrote eval.json"; fail=1; }
-expect_error br_against "expected avg, avg=K, br=K, brs=I-J or weights=FILE" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
+expect_error br_against "expected avg, avg=K, avg=I-J, br=K, brs=I-J or weights=FILE" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
 expect_error br_temperature "--temperature must be > 0" br --run "$tmp/run1" --role ego --against avg --temperature 10,0 --out "$tmp/x.pt"
 [ -e "$tmp/x.pt" ] && { echo "FAIL br_temperature: wrote x.pt"; fail=1; }
 # br --temperature trains every initialisation under each temperature and says so.
@@ -206,13 +206,22 @@ expect_error exploit_weights_slot "line 3: expected slot 1" exploit --run "$tmp/
 expect_error exploit_weights_sum "the ego weights sum to 0.900000, not 1" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_sum.csv"
 expect_error exploit_weights_negative "line 3: '-0.5' is not a weight >= 0" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_negative.csv"
 expect_error exploit_weights_fields "line 3: expected three fields" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --weights "$tmp/w_fields.csv"
+# --tail W: the mean of the averages of iterations k-W+1..k, so 1 <= W <= k + 1
+expect_error exploit_tail_zero "--tail 0 must be in 1..3: the averages of iterations 0..2 end at iteration 2" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --tail 0
+expect_error exploit_tail_long "--tail 3 must be in 1..2" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --iteration 1 --tail 3
+expect_error exploit_tail_weights "excludes" exploit --run "$tmp/run1" --epochs 1 --restarts 1 --tail 2 --weights "$tmp/w_count.csv"
 ls "$tmp/run1"/exploit_*.json >/dev/null 2>&1 && { echo "FAIL: a refused exploit wrote a result"; fail=1; }
 printf 'slot,ego,opp\n0,0.5,0.5\n1,0,0\n2,0,0\n3,0.5,0.5\n' >"$tmp/w_many.csv"
 expect_error export_weights_many "--weights: $tmp/w_many.csv weights 4 members, but the run '$tmp/run1' has 3" export --run "$tmp/run1" --role ego --weights "$tmp/w_many.csv" --out "$tmp/x.pt"
 expect_error export_weights_and_iteration "--iteration excludes --weights" export --run "$tmp/run1" --role ego --weights "$tmp/w_many.csv" --iteration 1 --out "$tmp/x.pt"
 expect_error eval_weights_sum "the ego weights sum to 0.900000" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=$tmp/w_sum.csv" --opp "$tmp/run1:avg"
-expect_error eval_weights_empty "expected avg, avg=K, br=K, brs=I-J or weights=FILE" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=" --opp "$tmp/run1:avg"
-[ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export --weights wrote x.pt"; fail=1; }
+expect_error eval_weights_empty "expected avg, avg=K, avg=I-J, br=K, brs=I-J or weights=FILE" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=" --opp "$tmp/run1:avg"
+expect_error export_tail_long "--tail 4 must be in 1..3" export --run "$tmp/run1" --role ego --tail 4 --out "$tmp/x.pt"
+expect_error export_tail_iteration "--iteration 5 is out of range" export --run "$tmp/run1" --role ego --iteration 5 --tail 2 --out "$tmp/x.pt"
+expect_error export_tail_br "excludes" export --run "$tmp/run1" --role ego --br 1 --tail 2 --out "$tmp/x.pt"
+expect_error eval_mean_order "'avg=2-1': I must be <= J in avg=I-J" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=2-1" --opp "$tmp/run1:avg"
+expect_error eval_mean_range "iteration 3 is out of range" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=1-3" --opp "$tmp/run1:avg"
+[ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export --weights or --tail wrote x.pt"; fail=1; }
 for c in export eval br meta-game; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
 done

@@ -7,7 +7,9 @@
 # two averages the LP gave, in float32). --weights-out writes those averages, and `exploit
 # --weights` of them gives the check of the run's own averages; --nash-equilibria 4 writes
 # another equilibrium of the same value. A run with --nash-equilibria 3 logs the means of 3
-# equilibria as its averages, and meta-game finds the same ones.
+# equilibria as its averages, and meta-game finds the same ones. `exploit --tail 2` checks
+# the mean of the last two averages and records it, and `export --tail` and `eval
+# RUN:avg=I-J` select that mean.
 # Usage: meta_game_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -53,6 +55,19 @@ for w in own w1; do
     --out "$tmp/exploit_$w.json" >/dev/null 2>"$tmp/exploit_$w.log" ||
     { cat "$tmp/exploit_$w.log"; exit 1; }
 done
+# --tail 2: the mean of the averages of iterations 2 and 3, in exploit, export and eval
+"$bin" --threads 1 exploit --run "$tmp/run" --epochs 5 --restarts 1 --tail 2 \
+  --out "$tmp/exploit_tail2.json" >/dev/null 2>"$tmp/exploit_tail2.log" ||
+  { cat "$tmp/exploit_tail2.log"; exit 1; }
+grep -q "against the mean of the averages of iterations 2..3" "$tmp/exploit_tail2.log" ||
+  { echo "FAIL exploit --tail 2: $(cat "$tmp/exploit_tail2.log")"; exit 1; }
+"$bin" --threads 1 export --run "$tmp/run" --role opp --tail 2 --out "$tmp/opp_tail.pt" \
+  >"$tmp/export_tail.txt" 2>&1 || { cat "$tmp/export_tail.txt"; exit 1; }
+grep -q "avg=2-3 (opp, the mean of the averages of iterations 2..3)" "$tmp/export_tail.txt" ||
+  { echo "FAIL export --tail 2: $(cat "$tmp/export_tail.txt")"; exit 1; }
+"$bin" --threads 1 eval --scenario "$scenario" --init 1 --ego "$tmp/run:avg=2-3" --opp "$tmp/run:avg" \
+  --episodes 4 --out "$tmp/eval_tail.json" >/dev/null 2>"$tmp/eval_tail.log" ||
+  { cat "$tmp/eval_tail.log"; exit 1; }
 # benchmarks/informed_br.sh: one opp BR against the ego's final average, one per member
 STLGAME=$bin "$(dirname "$0")/../benchmarks/informed_br.sh" "$tmp/run" opp --epochs 2 --restarts 1 \
   >"$tmp/informed.txt" 2>"$tmp/informed.log" || { cat "$tmp/informed.log"; exit 1; }
@@ -95,6 +110,21 @@ if given["exploitability"] != own["exploitability"] or given["weights"] != f"{tm
     print(f"FAIL exploit --weights: {given['exploitability']} (weights {given['weights']}) against {own['exploitability']} for the run's averages"); ok = False
 if given["logged_exploitability"] is not None:
     print("FAIL exploit --weights: a logged exploitability for weights the run did not log"); ok = False
+# exploit records the mixtures it checked: the final averages, or under --tail 2 the mean
+# of iteration 2's averages (5 slots, padded to 7) and the final ones
+tail2 = json.load(open(f"{tmp}/exploit_tail2.json"))
+if own["tail"] != 1 or own["ego_weights"] != state["ego_weights"] or own["opp_weights"] != state["opp_weights"]:
+    print("FAIL exploit: its JSON does not give the final averages as the mixtures checked"); ok = False
+for role in ("ego", "opp"):
+    before = state["history"][2][f"{role}_average"]
+    want_mean = [(x + y) / 2 for x, y in zip(before + [0.0] * (7 - len(before)), state[f"{role}_weights"])]
+    got = tail2[f"{role}_weights"]
+    if len(before) != 5 or len(got) != 7 or any(abs(g - w) > 1e-15 for g, w in zip(got, want_mean)):
+        print(f"FAIL exploit --tail 2: {role} weights {got}, want the mean {want_mean}"); ok = False
+if tail2["tail"] != 2 or tail2["logged_exploitability"] is not None:
+    print("FAIL exploit --tail 2: tail field or a logged value for a mixture the run did not log"); ok = False
+if "the mean of the averages of iterations 2..3" not in json.load(open(f"{tmp}/eval_tail.json"))["ego"]["description"]:
+    print("FAIL eval RUN:avg=2-3: not described as the mean of the averages"); ok = False
 m1 = re.search(r"restricted Nash: value (-?[0-9.]+)", open(f"{tmp}/w1.txt").read())
 m4 = re.search(r"restricted Nash \(mean of 4 equilibria\): value (-?[0-9.]+)", open(f"{tmp}/w4.txt").read())
 w4 = list(csv.reader(open(f"{tmp}/w4.csv")))[1:]

@@ -54,8 +54,7 @@ expect_error informed_br_run "is not a started run (no state.json)" \
 # Python scripts: argparse help, and input checked before anything is written.
 for s in benchmarks/plot_exploitability.py benchmarks/exploitability_table.py \
          benchmarks/compare_at_steps.py benchmarks/table1.py scripts/plot_run.py \
-         scripts/plot_eval.py scripts/make_pursuer.py scripts/trajectory_ranges.py \
-         benchmarks/tail_weights.py; do
+         scripts/plot_eval.py scripts/make_pursuer.py scripts/trajectory_ranges.py; do
   expect_help "$s" "usage: $(basename "$s")" "$py" "$src/$s" --help
 done
 expect_error plot_exploitability_no_method "required: --method" \
@@ -124,23 +123,6 @@ assert kind.endswith("each restart under LSE k = 10 and hard"), kind' "$src/benc
      > "$tmp/out" 2>&1; then
   echo "FAIL plot_exploitability summarize at an iteration:"; cat "$tmp/out"; fail=1
 fi
-# tail_weights.py: a 2-iteration run, one member per iteration. The averages of iteration
-# 1 are [0.5, 0.5] (logged), the final ones [0, 0.5, 0.5]; their mean over the 3 slots is
-# [0.25, 0.5, 0.25] for the ego and, with the opponent's [1, 0] and [0, 0, 1], [0.5, 0, 0.5].
-mkdir -p "$tmp/tail"
-echo '{"ego_weights": [0, 0.5, 0.5], "opp_weights": [0, 0, 1], "history": [
-  {"ego_average": [1], "opp_average": [1]},
-  {"ego_average": [0.5, 0.5], "opp_average": [1, 0]}]}' > "$tmp/tail/state.json"
-if ! "$py" "$src/benchmarks/tail_weights.py" "$tmp/tail" --window 2 --out "$tmp/tail/w.csv" \
-     > "$tmp/out" 2>&1 ||
-   [ "$(tr '\n' ' ' < "$tmp/tail/w.csv")" != "slot,ego,opp 0,0.25,0.5 1,0.5,0 2,0.25,0.5 " ]; then
-  echo "FAIL tail_weights --window 2:"; cat "$tmp/out" "$tmp/tail/w.csv"; fail=1
-fi
-expect_error tail_weights_window "--window 4 must be in 1..3 (iterations 0..2)" \
-  "$py" "$src/benchmarks/tail_weights.py" "$tmp/tail" --window 4 --out "$tmp/tail/w4.csv"
-expect_error tail_weights_iteration "--iteration 3 is outside the run's 0..2" \
-  "$py" "$src/benchmarks/tail_weights.py" "$tmp/tail" --iteration 3 --window 1 --out "$tmp/tail/w4.csv"
-if [ -e "$tmp/tail/w4.csv" ]; then echo "FAIL tail_weights wrote a file on bad input"; fail=1; fi
 expect_error exploitability_table_missing "exploit_final.json does not exist" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/empty"
 # A check left from before the run was extended (iteration 1 of a 2-iteration run).
