@@ -26,6 +26,7 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -526,8 +527,9 @@ void run_exploit(const ExploitArgs& args) {
 
 struct MetaGameArgs {
   std::string run;
-  int iteration = -1;  // -1: the final populations
-  int equilibria = 0;  // equilibria averaged (restricted_nash_weights); 0: the run's own
+  int iteration = -1;      // -1: the final populations
+  int equilibria = 0;      // equilibria averaged (restricted_nash_weights); 0: the run's own
+  double entropy_gap = 0;  // > 0: also the entropy-regularized equilibrium with this gap
   std::string out;
   std::string weights_out;
   std::string pure_weights_out;  // the best single members as weights (MixingValues)
@@ -542,6 +544,9 @@ void run_meta_game(const MetaGameArgs& args) {
       args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
   check_writable(out, "--out");
   const int equilibria = args.equilibria == 0 ? config.nash_equilibria : args.equilibria;
+  if (!(args.entropy_gap >= 0) || !std::isfinite(args.entropy_gap)) {
+    throw UserError("--entropy-gap must be a number > 0");
+  }
   if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
   if (!args.pure_weights_out.empty()) check_writable(args.pure_weights_out, "--pure-weights-out");
   const size_t n = run.population_size(k);
@@ -589,16 +594,31 @@ void run_meta_game(const MetaGameArgs& args) {
       "%.6f (this - value: %.6f)\n",
       m.row_pure_index, m.row_pure, m.col_pure_index, m.col_pure, m.row_vs_informed,
       s.value - m.row_vs_informed, m.col_vs_informed, m.col_vs_informed - s.value);
+  // The entropy-regularized equilibrium that gives up --entropy-gap against the
+  // population's own members: a hedge that spreads over the near-equilibrium members.
+  std::vector<double> ego = s.row, opp = s.col;
+  if (args.entropy_gap > 0) {
+    const trainers::EntropyEquilibrium e =
+        trainers::solve_zero_sum_entropy_gap(a, n, n, args.entropy_gap);
+    std::printf(
+        "entropy-regularized equilibrium: temperature %.6g, gap %.6f, value %.6f, support ego "
+        "%zu, opp %zu (%d updates)\n",
+        e.temperature, e.gap, e.solution.value, trainers::played_members(e.solution.row).size(),
+        trainers::played_members(e.solution.col).size(), e.updates);
+    ego = e.solution.row;
+    opp = e.solution.col;
+  }
   if (!args.weights_out.empty()) {
-    write_weights_csv(args.weights_out, s.row, s.col);
-    std::printf("written: %s (its weights; stlgame exploit --weights checks them)\n",
-                args.weights_out.c_str());
+    write_weights_csv(args.weights_out, ego, opp);
+    std::printf("written: %s (the %s's weights; stlgame exploit --weights checks them)\n",
+                args.weights_out.c_str(),
+                args.entropy_gap > 0 ? "entropy-regularized equilibrium" : "equilibrium");
   }
   if (!args.pure_weights_out.empty()) {
-    std::vector<double> ego(n, 0.0), opp(n, 0.0);
-    ego[m.row_pure_index] = 1;
-    opp[m.col_pure_index] = 1;
-    write_weights_csv(args.pure_weights_out, ego, opp);
+    std::vector<double> pure_ego(n, 0.0), pure_opp(n, 0.0);
+    pure_ego[m.row_pure_index] = 1;
+    pure_opp[m.col_pure_index] = 1;
+    write_weights_csv(args.pure_weights_out, pure_ego, pure_opp);
     std::printf("written: %s (the two pure members as weights, ego slot %zu and opp slot %zu)\n",
                 args.pure_weights_out.c_str(), m.row_pure_index, m.col_pure_index);
   }
@@ -662,6 +682,10 @@ void register_meta_game_command(CLI::App& app) {
                   "the mean of N equilibria (the LP's vertex and N-1 from shuffled copies of "
                   "the game; degenerate games have many), default the run's --nash-equilibria")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--entropy-gap", args->entropy_gap,
+                  "also solve the entropy-regularized (logit) equilibrium that gives up this "
+                  "much against the population's members (its gap, e.g. 0.01), which spreads "
+                  "over the near-equilibrium members; --weights-out then writes it");
   cmd->add_option("--weights-out", args->weights_out,
                   "also write the equilibrium's weights, CSV 'slot,ego,opp'");
   cmd->add_option("--pure-weights-out", args->pure_weights_out,

@@ -190,6 +190,7 @@ expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 f
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 expect_error meta_game_equilibria "--nash-equilibria" meta-game --run "$tmp/run1" --nash-equilibria 0
+expect_error meta_game_entropy_gap "--entropy-gap must be a number > 0" meta-game --run "$tmp/run1" --entropy-gap -0.5
 expect_error meta_game_weights_out "--weights-out '$tmp/none/w.csv': cannot write into folder" meta-game --run "$tmp/run1" --weights-out "$tmp/none/w.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 # exploit --weights: mixtures of the final populations (3 slots), checked before any BR trains

@@ -135,6 +135,12 @@ std::vector<double> row_major(const Eigen::MatrixXd& a) {
   return out;
 }
 
+void expect_near_all(const std::vector<double>& got, const std::vector<double>& want,
+                     double tolerance) {
+  ASSERT_EQ(got.size(), want.size());
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], want[i], tolerance) << "entry " << i;
+}
+
 void expect_strategy(const std::vector<double>& got, const std::vector<double>& want) {
   ASSERT_EQ(got.size(), want.size());
   for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], want[i], 1e-12) << "entry " << i;
@@ -405,6 +411,83 @@ TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
     EXPECT_NEAR(solve_zero_sum(row_major(a), m, n, LpScope::kWholeGame).value, s.value, 1e-10)
         << "trial " << trial;
   }
+}
+
+// The entropy-regularized equilibrium of biased matching pennies, x = (p, 1 - p), y = (q,
+// 1 - q), by hand: (A y)_0 - (A y)_1 = 5q - 2 and (A^T x)_0 - (A^T x)_1 = 5p - 2, so p =
+// sigmoid((5q - 2) / tau) and q = sigmoid(-(5p - 2) / tau). q - sigmoid(-(5 sigmoid((5q -
+// 2) / tau) - 2) / tau) rises in q from -1 to 1 on [0, 1]: one root, found by bisection.
+std::pair<double, double> pennies_logit_equilibrium(double tau) {
+  const auto sigmoid = [](double z) { return 1 / (1 + std::exp(-z)); };
+  const auto p_of = [&](double q) { return sigmoid((5 * q - 2) / tau); };
+  double lo = 0, hi = 1;
+  for (int i = 0; i < 200; ++i) {
+    const double q = 0.5 * (lo + hi);
+    (q - sigmoid(-(5 * p_of(q) - 2) / tau) < 0 ? lo : hi) = q;
+  }
+  const double q = 0.5 * (lo + hi);
+  return {p_of(q), q};
+}
+
+TEST(ZeroSumSolver, EntropyEquilibriumOfBiasedMatchingPenniesIsItsLogitFixedPoint) {
+  const std::vector<double> a = row_major(biased_matching_pennies());
+  for (const double tau : {2.0, 0.5, 0.05}) {
+    const EntropyEquilibrium e = solve_zero_sum_entropy(a, 2, 2, tau);
+    const auto [p, q] = pennies_logit_equilibrium(tau);
+    EXPECT_NEAR(e.solution.row[0], p, 1e-9) << "tau " << tau;
+    EXPECT_NEAR(e.solution.col[0], q, 1e-9) << "tau " << tau;
+    // gap: max_i (A y)_i - min_j (A^T x)_j, at most tau (ln 2 + ln 2)
+    const double gap = std::max(3 * q - 1, 1 - 2 * q) - std::min(3 * p - 1, 1 - 2 * p);
+    EXPECT_NEAR(e.gap, gap, 1e-8);
+    EXPECT_LE(e.gap, tau * 2 * std::log(2.0) + 1e-12);
+    EXPECT_EQ(e.temperature, tau);
+  }
+  // as tau -> 0, the Nash equilibrium (0.4, 0.6), whose gap is 0
+  const EntropyEquilibrium cold = solve_zero_sum_entropy(a, 2, 2, 1e-4);
+  EXPECT_NEAR(cold.solution.row[0], 0.4, 1e-3);
+  EXPECT_NEAR(cold.solution.col[0], 0.4, 1e-3);
+  EXPECT_NEAR(cold.solution.value, 0.2, 1e-3);
+}
+
+TEST(ZeroSumSolver, EntropyEquilibriumAgainstOneColumnIsTheSoftmaxOfItsPayoffs) {
+  // one column: the row player's softmax of (1, 0, -1) / 0.5, i.e. weights e^2 : 1 : e^-2
+  const EntropyEquilibrium e = solve_zero_sum_entropy({1, 0, -1}, 3, 1, 0.5);
+  const double z = std::exp(2.0) + 1 + std::exp(-2.0);
+  expect_near_all(e.solution.row, {std::exp(2.0) / z, 1 / z, std::exp(-2.0) / z}, 1e-10);
+  EXPECT_NEAR(e.gap, 1 - (std::exp(2.0) - std::exp(-2.0)) / z, 1e-10);
+  // rock-paper-scissors is symmetric: uniform at every temperature, gap 0
+  const EntropyEquilibrium rps =
+      solve_zero_sum_entropy(row_major(rock_paper_scissors()), 3, 3, 0.05);
+  expect_near_all(rps.solution.row, {1.0 / 3, 1.0 / 3, 1.0 / 3}, 1e-10);
+  EXPECT_NEAR(rps.gap, 0, 1e-9);
+}
+
+TEST(ZeroSumSolver, EntropyEquilibriumWithAGivenGapSpreadsBeyondTheLpVertex) {
+  std::srand(5);
+  const int m = 30, n = 40;
+  const Eigen::MatrixXd g = Eigen::MatrixXd::Random(m, n);
+  const std::vector<double> a = row_major(g);
+  const EntropyEquilibrium e = solve_zero_sum_entropy_gap(a, m, n, 0.02);
+  EXPECT_LE(e.gap, 0.02);
+  EXPECT_GE(e.gap, 0.99 * 0.02);
+  EXPECT_LE(e.gap, e.temperature * (std::log(double(m)) + std::log(double(n))));
+  // the logit fixed point: each weight the softmax of its payoff against the other's mixture
+  const Eigen::Map<const Eigen::VectorXd> x(e.solution.row.data(), m), y(e.solution.col.data(), n);
+  const Eigen::VectorXd rx = ((g * y).array() / e.temperature).exp();
+  const Eigen::VectorXd ry = ((-(g.transpose() * x)).array() / e.temperature).exp();
+  EXPECT_LT((rx / rx.sum() - x).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((ry / ry.sum() - y).cwiseAbs().maxCoeff(), 1e-9);
+  // it plays more strategies than the LP's vertex; the value is close
+  const ZeroSumSolution v = solve_zero_sum(a, m, n);
+  EXPECT_GT(support(e.solution.row), support(v.row));
+  EXPECT_GT(support(e.solution.col), support(v.col));
+  EXPECT_NEAR(e.solution.value, v.value, 0.02);
+  // a game where every mixture has gap 0: the search ends at (near) uniform play
+  const EntropyEquilibrium flat =
+      solve_zero_sum_entropy_gap(std::vector<double>(6, 0.3), 2, 3, 0.01);
+  expect_near_all(flat.solution.row, {0.5, 0.5}, 1e-12);
+  expect_near_all(flat.solution.col, {1.0 / 3, 1.0 / 3, 1.0 / 3}, 1e-12);
+  EXPECT_EQ(flat.gap, 0);
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {

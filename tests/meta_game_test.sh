@@ -9,7 +9,8 @@
 # another equilibrium of the same value. A run with --nash-equilibria 3 logs the means of 3
 # equilibria as its averages, and meta-game finds the same ones. `exploit --tail 2` checks
 # the mean of the last two averages and records it, and `export --tail` and `eval
-# RUN:avg=I-J` select that mean.
+# RUN:avg=I-J` select that mean. `meta-game --entropy-gap` writes an entropy-regularized
+# equilibrium whose gap in the game's CSV is the one it prints.
 # Usage: meta_game_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -32,6 +33,9 @@ done
   2>"$tmp/eval_pure.log" || { cat "$tmp/eval_pure.log"; exit 1; }
 "$bin" --threads 1 meta-game --run "$tmp/run" --nash-equilibria 4 --weights-out "$tmp/w4.csv" \
   >"$tmp/w4.txt" 2>&1 || { cat "$tmp/w4.txt"; exit 1; }
+# --entropy-gap 0.01: the entropy-regularized equilibrium of the final game, as weights
+"$bin" --threads 1 meta-game --run "$tmp/run" --entropy-gap 0.01 --weights-out "$tmp/we.csv" \
+  >"$tmp/we.txt" 2>&1 || { cat "$tmp/we.txt"; exit 1; }
 # a run whose averages are means of 3 equilibria: meta-game of iteration 1 finds them
 "$bin" --threads 1 fsp --scenario "$scenario" --init 1 --iterations 2 --epochs 10 --restarts 2 \
   --keep-restarts 2 --averaging nash --nash-equilibria 3 --seed 5 --hidden 8 --plot-samples 0 \
@@ -110,6 +114,28 @@ if given["exploitability"] != own["exploitability"] or given["weights"] != f"{tm
     print(f"FAIL exploit --weights: {given['exploitability']} (weights {given['weights']}) against {own['exploitability']} for the run's averages"); ok = False
 if given["logged_exploitability"] is not None:
     print("FAIL exploit --weights: a logged exploitability for weights the run did not log"); ok = False
+# --entropy-gap: the printed gap is that of the written weights in the game's CSV (what the
+# best pure deviations gain against them, together), within 1% below 0.01, and its value is
+# theirs
+me = re.search(r"entropy-regularized equilibrium: temperature ([0-9.e-]+), gap ([0-9.]+), value (-?[0-9.]+), support ego (\d+), opp (\d+)", open(f"{tmp}/we.txt").read())
+we = [(float(r[1]), float(r[2])) for r in list(csv.reader(open(f"{tmp}/we.csv")))[1:]]
+g3 = [[float(x) for x in r[1:]] for r in list(csv.reader(open(f"{tmp}/run/meta_game_3.csv")))[1:]]
+if not me or len(we) != 7:
+    print(f"FAIL --entropy-gap: {open(f'{tmp}/we.txt').read()!r}"); ok = False
+else:
+    ex, ey = [w[0] for w in we], [w[1] for w in we]
+    row_pay = [sum(g3[i][j] * ey[j] for j in range(7)) for i in range(7)]
+    col_pay = [sum(g3[i][j] * ex[i] for i in range(7)) for j in range(7)]
+    gap = max(row_pay) - min(col_pay)
+    value = sum(ex[i] * row_pay[i] for i in range(7))
+    if abs(gap - float(me.group(2))) > 2e-6 or not 0.0099 - 2e-6 <= gap <= 0.01 + 2e-6:
+        print(f"FAIL --entropy-gap: gap {gap} from the weights, printed {me.group(2)}"); ok = False
+    if abs(value - float(me.group(3))) > 2e-6:
+        print(f"FAIL --entropy-gap: value {value}, printed {me.group(3)}"); ok = False
+    if (sum(w > 0 for w in ex), sum(w > 0 for w in ey)) != (int(me.group(4)), int(me.group(5))):
+        print("FAIL --entropy-gap: the printed supports are not the written weights'"); ok = False
+    if abs(sum(ex) - 1) > 1e-9 or abs(sum(ey) - 1) > 1e-9:
+        print("FAIL --entropy-gap: the weights are not distributions"); ok = False
 # exploit records the mixtures it checked: the final averages, or under --tail 2 the mean
 # of iteration 2's averages (5 slots, padded to 7) and the final ones
 tail2 = json.load(open(f"{tmp}/exploit_tail2.json"))

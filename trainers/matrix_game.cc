@@ -488,6 +488,103 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
   return s;
 }
 
+namespace {
+
+// log-softmax of a vector, in place: v - log sum exp v
+void log_normalize(Eigen::VectorXd& v) {
+  const double top = v.maxCoeff();
+  v.array() -= top + std::log((v.array() - top).exp().sum());
+}
+
+}  // namespace
+
+EntropyEquilibrium solve_zero_sum_entropy(const std::vector<double>& a, size_t rows, size_t cols,
+                                          double temperature) {
+  const RowMajorMap payoff = checked_payoff(a, rows, cols);
+  STLGAME_CHECK(temperature > 0 && std::isfinite(temperature), "a temperature > 0");
+  // A constant added to A moves neither player's softmax, so centre it: the step bound
+  // below then depends on its range only.
+  const double mid = 0.5 * (payoff.maxCoeff() + payoff.minCoeff());
+  const Eigen::MatrixXd centred = payoff.array() - mid;
+  const double norm = std::max(centred.cwiseAbs().maxCoeff(), 1e-300);
+  // Cen, Wei and Chi (2021), predictive update: linear convergence for eta <= 1 / (tau +
+  // 2 max |A_ij|), at rate 1 - eta tau per update.
+  const double eta = 1.0 / (temperature + 2 * norm);
+  const double keep = 1 - eta * temperature;
+  Eigen::VectorXd u = Eigen::VectorXd::Constant(payoff.rows(), -std::log(double(rows)));
+  Eigen::VectorXd v = Eigen::VectorXd::Constant(payoff.cols(), -std::log(double(cols)));
+  Eigen::VectorXd x = u.array().exp(), y = v.array().exp();
+  constexpr double kResidual = 1e-10;
+  constexpr int kCheckEvery = 16;
+  // (1 - eta tau)^updates < 1e-16 of the start, and then some
+  const int most = 64 + static_cast<int>(std::ceil(40.0 / (eta * temperature)));
+  EntropyEquilibrium e;
+  e.temperature = temperature;
+  for (e.updates = 0;; ++e.updates) {
+    if (e.updates % kCheckEvery == 0) {
+      // the fixed point: each mixture the softmax answer to the other's
+      Eigen::VectorXd bx = centred * y / temperature, by = -(centred.transpose() * x) / temperature;
+      log_normalize(bx);
+      log_normalize(by);
+      const double residual = std::max((bx.array().exp() - x.array()).abs().maxCoeff(),
+                                       (by.array().exp() - y.array()).abs().maxCoeff());
+      if (residual < kResidual) break;
+      STLGAME_CHECK(e.updates < most, "the entropy-regularized update converges");
+    }
+    Eigen::VectorXd u_bar = keep * u + eta * (centred * y);
+    Eigen::VectorXd v_bar = keep * v - eta * (centred.transpose() * x);
+    log_normalize(u_bar);
+    log_normalize(v_bar);
+    const Eigen::VectorXd x_bar = u_bar.array().exp(), y_bar = v_bar.array().exp();
+    u = keep * u + eta * (centred * y_bar);
+    v = keep * v - eta * (centred.transpose() * x_bar);
+    log_normalize(u);
+    log_normalize(v);
+    x = u.array().exp();
+    y = v.array().exp();
+  }
+  // weights below kRoundOffWeight set to 0, as for the LP's: no member of no weight to play
+  x = mixture(x);
+  y = mixture(y);
+  e.gap = std::max(certificate_gap(payoff, x, y), 0.0);
+  e.solution.row.assign(x.data(), x.data() + x.size());
+  e.solution.col.assign(y.data(), y.data() + y.size());
+  e.solution.value = x.dot(payoff * y);
+  return e;
+}
+
+EntropyEquilibrium solve_zero_sum_entropy_gap(const std::vector<double>& a, size_t rows,
+                                              size_t cols, double gap) {
+  const RowMajorMap payoff = checked_payoff(a, rows, cols);
+  STLGAME_CHECK(gap > 0 && std::isfinite(gap), "a gap > 0");
+  const auto within = [gap](const EntropyEquilibrium& e) {
+    return e.gap <= gap && e.gap >= 0.99 * gap;
+  };
+  // the bound gap <= tau (ln rows + ln cols) makes this temperature's gap at most `gap`
+  double lo = gap / std::max(std::log(double(rows)) + std::log(double(cols)), 1e-12);
+  EntropyEquilibrium below = solve_zero_sum_entropy(a, rows, cols, lo);
+  if (within(below)) return below;
+  const double top = 1e6 * payoff_range(payoff);
+  double hi = lo;
+  EntropyEquilibrium above = below;
+  while (above.gap <= gap) {
+    if (hi >= top) return above;  // even (near) uniform play gives up less than `gap`
+    below = above;
+    lo = hi;
+    hi = std::min(4 * hi, top);
+    above = solve_zero_sum_entropy(a, rows, cols, hi);
+  }
+  if (within(below)) return below;
+  for (int step = 0; step < 60; ++step) {
+    const double mid = std::sqrt(lo * hi);
+    const EntropyEquilibrium e = solve_zero_sum_entropy(a, rows, cols, mid);
+    if (within(e)) return e;
+    (e.gap <= gap ? lo : hi) = mid;
+    if (e.gap <= gap) below = e;
+  }
+  return below;  // the gap is not continuous enough here: the best below it
+}
+
 MixingValues mixing_values(const std::vector<double>& a, size_t rows, size_t cols,
                            const std::vector<double>& row, const std::vector<double>& col) {
   const RowMajorMap payoff = checked_payoff(a, rows, cols);

@@ -48,6 +48,32 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
                                        int vertices, uint64_t seed,
                                        LpScope scope = LpScope::kSubgames);
 
+// The entropy-regularized equilibrium (the logit quantal response equilibrium) at
+// temperature tau > 0: the unique saddle point of row^T A col + tau H(row) - tau H(col),
+// H the Shannon entropy, where row = softmax(A col / tau) and col = softmax(-A^T row /
+// tau). Every strategy gets a positive weight, the more the better it does against the
+// other's mixture; as tau -> 0 it tends to a Nash equilibrium, and its gap (what the best
+// pure deviations gain, together) is at most tau (ln rows + ln cols). Solved by the
+// predictive multiplicative-weights update of Cen, Wei and Chi (2021), which converges
+// linearly, to a fixed-point residual of 1e-10 in each strategy's weight. Weights below
+// 1e-12 are then set to 0, as in the LP's solutions, and the gap is that mixture's.
+struct EntropyEquilibrium {
+  ZeroSumSolution solution;  // value: row^T A col, without the entropy terms
+  double temperature = 0;    // tau
+  double gap = 0;            // max_i (A col)_i - min_j (A^T row)_j: >= 0, 0 at a Nash
+  int updates = 0;           // predictive updates it took
+};
+EntropyEquilibrium solve_zero_sum_entropy(const std::vector<double>& a, size_t rows, size_t cols,
+                                          double temperature);
+// The entropy-regularized equilibrium whose gap is `gap` (> 0) within 1%: the temperature
+// found by bisection on its logarithm, between gap / (ln rows + ln cols), where the gap
+// is at most `gap`, and the first temperature up from there whose gap exceeds it. The most
+// spread mixture that gives up at most `gap` against the game's own strategies; if even
+// uniform play (tau -> infinity) gives up less, the equilibrium at a temperature of 1e6
+// payoff ranges.
+EntropyEquilibrium solve_zero_sum_entropy_gap(const std::vector<double>& a, size_t rows,
+                                              size_t cols, double gap);
+
 // What mixing is worth in a game A (row-major, rows x cols) with mixtures (row, col):
 // the pure security values, and each mixture against an informed opponent, one told
 // which strategy it plays. A closed-loop opponent that observes the ego's state can learn
