@@ -366,7 +366,7 @@ void run_fsp(FspArgs args) {
   const auto start = std::chrono::steady_clock::now();
   int done = 0;
   trainers::FspOptions options{config.iterations, trainers::parse_averaging_rule(config.averaging),
-                               config.nash_equilibria, config.nash_step};
+                               config.nash_equilibria, config.nash_step, config.nash_entropy_gap};
   progress.begin_iteration(state.next_iteration());
   state = trainers::run_fictitious_play(
       problem, options, state,
@@ -527,9 +527,10 @@ void run_exploit(const ExploitArgs& args) {
 
 struct MetaGameArgs {
   std::string run;
-  int iteration = -1;      // -1: the final populations
-  int equilibria = 0;      // equilibria averaged (restricted_nash_weights); 0: the run's own
-  double entropy_gap = 0;  // > 0: also the entropy-regularized equilibrium with this gap
+  int iteration = -1;  // -1: the final populations
+  int equilibria = 0;  // equilibria averaged (restricted_nash_weights); 0: the run's own
+  // >= 0: also the entropy-regularized equilibrium with this gap (0: none); -1: the run's
+  double entropy_gap = -1;
   std::string out;
   std::string weights_out;
   std::string pure_weights_out;  // the best single members as weights (MixingValues)
@@ -544,9 +545,10 @@ void run_meta_game(const MetaGameArgs& args) {
       args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
   check_writable(out, "--out");
   const int equilibria = args.equilibria == 0 ? config.nash_equilibria : args.equilibria;
-  if (!(args.entropy_gap >= 0) || !std::isfinite(args.entropy_gap)) {
-    throw UserError("--entropy-gap must be a number > 0");
+  if (!(args.entropy_gap >= 0 || args.entropy_gap == -1) || !std::isfinite(args.entropy_gap)) {
+    throw UserError("--entropy-gap must be a number >= 0 (0: the LP's equilibrium)");
   }
+  const double entropy_gap = args.entropy_gap < 0 ? config.nash_entropy_gap : args.entropy_gap;
   if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
   if (!args.pure_weights_out.empty()) check_writable(args.pure_weights_out, "--pure-weights-out");
   const size_t n = run.population_size(k);
@@ -574,6 +576,12 @@ void run_meta_game(const MetaGameArgs& args) {
   // Its Nash equilibrium: under --averaging nash, the one the loop found, the averages of
   // iteration k (with --nash-step s < 1 the averages only moved a step s toward it).
   const trainers::ZeroSumSolution s = trainers::restricted_nash(a, n, n, equilibria, k);
+  if (config.nash_entropy_gap > 0 && entropy_gap == config.nash_entropy_gap) {
+    std::fprintf(stderr,
+                 "[meta-game] the run's averages are the entropy-regularized equilibrium of gap "
+                 "%g (--nash-entropy-gap), below\n",
+                 config.nash_entropy_gap);
+  }
   if (config.nash_step != 1.0) {
     std::fprintf(stderr,
                  "[meta-game] the run's averages moved a step %g toward each iteration's "
@@ -597,9 +605,9 @@ void run_meta_game(const MetaGameArgs& args) {
   // The entropy-regularized equilibrium that gives up --entropy-gap against the
   // population's own members: a hedge that spreads over the near-equilibrium members.
   std::vector<double> ego = s.row, opp = s.col;
-  if (args.entropy_gap > 0) {
+  if (entropy_gap > 0) {
     const trainers::EntropyEquilibrium e =
-        trainers::solve_zero_sum_entropy_gap(a, n, n, args.entropy_gap);
+        trainers::solve_zero_sum_entropy_gap(a, n, n, entropy_gap);
     std::printf(
         "entropy-regularized equilibrium: temperature %.6g, gap %.6f, value %.6f, support ego "
         "%zu, opp %zu (%d updates)\n",
@@ -612,7 +620,7 @@ void run_meta_game(const MetaGameArgs& args) {
     write_weights_csv(args.weights_out, ego, opp);
     std::printf("written: %s (the %s's weights; stlgame exploit --weights checks them)\n",
                 args.weights_out.c_str(),
-                args.entropy_gap > 0 ? "entropy-regularized equilibrium" : "equilibrium");
+                entropy_gap > 0 ? "entropy-regularized equilibrium" : "equilibrium");
   }
   if (!args.pure_weights_out.empty()) {
     std::vector<double> pure_ego(n, 0.0), pure_opp(n, 0.0);
@@ -682,10 +690,12 @@ void register_meta_game_command(CLI::App& app) {
                   "the mean of N equilibria (the LP's vertex and N-1 from shuffled copies of "
                   "the game; degenerate games have many), default the run's --nash-equilibria")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--entropy-gap", args->entropy_gap,
-                  "also solve the entropy-regularized (logit) equilibrium that gives up this "
-                  "much against the population's members (its gap, e.g. 0.01), which spreads "
-                  "over the near-equilibrium members; --weights-out then writes it");
+  cmd->add_option(
+      "--entropy-gap", args->entropy_gap,
+      "also solve the entropy-regularized (logit) equilibrium that gives up this "
+      "much against the population's members (its gap, e.g. 0.01), which spreads "
+      "over the near-equilibrium members; --weights-out then writes it (default: the run's "
+      "--nash-entropy-gap; 0: none)");
   cmd->add_option("--weights-out", args->weights_out,
                   "also write the equilibrium's weights, CSV 'slot,ego,opp'");
   cmd->add_option("--pure-weights-out", args->pure_weights_out,
@@ -741,6 +751,12 @@ void register_fsp_command(CLI::App& app) {
                   "with --averaging nash: the averages move this step toward the restricted "
                   "game's equilibrium, avg = (1 - s) avg + s Nash (1: the equilibrium itself; "
                   "docs/fsp.md)")
+      ->capture_default_str();
+  cmd->add_option("--nash-entropy-gap", c.nash_entropy_gap,
+                  "with --averaging nash: the averages are the restricted game's "
+                  "entropy-regularized (logit) equilibrium that gives up this much against its "
+                  "members (e.g. 0.02), which spreads over the near-equilibrium ones, instead "
+                  "of an LP vertex (0; docs/fsp.md)")
       ->capture_default_str();
   cmd->add_option("--warm-start-from", c.warm_start_from,
                   "with --warm-start: previous (the previous BR) | best (the member that does "

@@ -64,6 +64,7 @@ void visit(Self& c, Visitor&& v) {
   v("keep_restarts", c.keep_restarts);
   v("nash_equilibria", c.nash_equilibria);
   v("nash_step", c.nash_step);
+  v("nash_entropy_gap", c.nash_entropy_gap);
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
@@ -162,6 +163,17 @@ void FspConfig::validate() const {
   if (nash_step != 1.0 && averaging != "nash") {
     throw UserError("--nash-step below 1 needs --averaging nash: the '" + averaging +
                     "' rule solves no game");
+  }
+  if (!(nash_entropy_gap >= 0) || !std::isfinite(nash_entropy_gap)) {
+    throw UserError("--nash-entropy-gap must be a number >= 0 (0: the LP's equilibrium)");
+  }
+  if (nash_entropy_gap > 0 && averaging != "nash") {
+    throw UserError("--nash-entropy-gap needs --averaging nash: the '" + averaging +
+                    "' rule solves no game");
+  }
+  if (nash_entropy_gap > 0 && nash_equilibria > 1) {
+    throw UserError("--nash-entropy-gap and --nash-equilibria " + std::to_string(nash_equilibria) +
+                    " exclude each other: the entropy-regularized equilibrium is unique");
   }
   if (keep_restarts > 1 && br != "grad") {
     throw UserError("--keep-restarts applies to --br grad only: a PPO BR has one policy");

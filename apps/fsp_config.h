@@ -34,6 +34,9 @@ struct FspConfig {
   int keep_restarts = 1;       // population members per BR: the BR and its best runners-up
   int nash_equilibria = 1;     // with averaging nash: equilibria averaged (1: the LP's vertex)
   double nash_step = 1.0;      // with averaging nash: the averages' step toward the equilibrium
+  // with averaging nash: > 0 makes the averages the restricted game's entropy-regularized
+  // equilibrium with this gap instead of its LP's (0)
+  double nash_entropy_gap = 0;
   std::string train_semantics = "lse";
   // LSE temperatures; with several, every BR initialisation trains once at each (the
   // file holds a number for one, a list for several).

@@ -78,6 +78,9 @@ expect_error fsp_equilibria_uniform "--nash-equilibria 4 needs --averaging nash:
 expect_error fsp_equilibria_zero "--nash-equilibria must be >= 1" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 0 --out "$tmp/run_keep"
 expect_error fsp_step_uniform "--nash-step below 1 needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-step 0.5 --out "$tmp/run_keep"
 expect_error fsp_step_zero "--nash-step must be in (0, 1]" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-step 0 --out "$tmp/run_keep"
+expect_error fsp_entropy_negative "--nash-entropy-gap must be a number >= 0" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-entropy-gap -0.1 --out "$tmp/run_keep"
+expect_error fsp_entropy_uniform "--nash-entropy-gap needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-entropy-gap 0.02 --out "$tmp/run_keep"
+expect_error fsp_entropy_equilibria "--nash-entropy-gap and --nash-equilibria 4 exclude each other" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 4 --nash-entropy-gap 0.02 --out "$tmp/run_keep"
 expect_error fsp_step_big "--nash-step must be in (0, 1]" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-step 1.5 --out "$tmp/run_keep"
 expect_error fsp_temperature "--temperature must be > 0" fsp --scenario "$configs/vehicles.yaml" --temperature 10,-3 --out "$tmp/run_keep"
 expect_error fsp_temperatures_hard "--temperature with several values needs --train-semantics lse" fsp --scenario "$configs/vehicles.yaml" --train-semantics hard --temperature 10,30 --out "$tmp/run_keep"
@@ -190,7 +193,7 @@ expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 f
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 expect_error meta_game_equilibria "--nash-equilibria" meta-game --run "$tmp/run1" --nash-equilibria 0
-expect_error meta_game_entropy_gap "--entropy-gap must be a number > 0" meta-game --run "$tmp/run1" --entropy-gap -0.5
+expect_error meta_game_entropy_gap "--entropy-gap must be a number >= 0 (0: the LP's equilibrium)" meta-game --run "$tmp/run1" --entropy-gap -0.5
 expect_error meta_game_weights_out "--weights-out '$tmp/none/w.csv': cannot write into folder" meta-game --run "$tmp/run1" --weights-out "$tmp/none/w.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 # exploit --weights: mixtures of the final populations (3 slots), checked before any BR trains

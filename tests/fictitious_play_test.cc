@@ -71,12 +71,14 @@ FspState play(MatrixGame& game, int iterations, AveragingRule rule = AveragingRu
 
 // The same with the nash rule (the double oracle), its averages the mean of `equilibria`
 // equilibria, moved a step `step` toward them (--nash-equilibria, --nash-step).
-FspState play_nash(MatrixGame& game, int iterations, int equilibria, double step = 1.0) {
+FspState play_nash(MatrixGame& game, int iterations, int equilibria, double step = 1.0,
+                   double entropy_gap = 0) {
   FspOptions options;
   options.iterations = iterations;
   options.averaging = AveragingRule::kRestrictedNash;
   options.nash_equilibria = equilibria;
   options.nash_step = step;
+  options.nash_entropy_gap = entropy_gap;
   return run_fictitious_play(game, options, FspState{});
 }
 
@@ -542,6 +544,33 @@ TEST(FictitiousPlay, NashStepMovesTheAveragesPartWayToTheEquilibrium) {
   EXPECT_EQ(stepped_weights({1.0}, {0.0, 1.0}, 0.5), (std::vector<double>{0.5, 0.5}));
   EXPECT_EQ(stepped_weights({0.5, 0.5}, {0.0, 0.0, 1.0}, 1.0),
             (std::vector<double>{0.0, 0.0, 1.0}));
+}
+
+TEST(FictitiousPlay, NashEntropyGapMakesTheExploitabilityThatGap) {
+  // --nash-entropy-gap 0.05 on biased matching pennies. Both actions of each player are in
+  // the populations from iteration 2 on (iteration 0: H vs H, the opp's BR is T; 1: the
+  // ego's BR to T is T), so the restricted game's gap is the whole game's, and the exact
+  // BRs of the next iteration measure it: E_k is the gap chosen, within its 1%. Except in
+  // iteration 4: the populations are then H H T T T for the ego and H T T H T for the
+  // opp, so uniform weights over the members play the Nash (0.4, 0.6) itself, whose gap
+  // is 0, and no temperature's gap reaches 0.05; the search ends at (near) uniform play.
+  MatrixGame game(biased_matching_pennies());
+  const FspState state = play_nash(game, 7, 1, 1.0, 0.05);
+  for (int k : {2, 3, 5, 6}) {
+    EXPECT_GE(state.history[k].exploitability, 0.99 * 0.05 - 1e-9) << k;
+    EXPECT_LE(state.history[k].exploitability, 0.05 + 1e-9) << k;
+  }
+  EXPECT_EQ(game.ego(), (std::vector<int>{0, 0, 1, 1, 1, 1, 0, 1}));
+  EXPECT_EQ(game.opp(), (std::vector<int>{0, 1, 1, 0, 1, 0, 1, 1}));
+  expect_near_all(state.history[4].ego_average, std::vector<double>(5, 0.2), 1e-9);
+  EXPECT_NEAR(state.history[4].exploitability, 0, 1e-9);
+  // and the averages are the restricted game's entropy-regularized equilibrium, which
+  // plays every member (the LP's averages play one copy of each action)
+  const EntropyEquilibrium e = solve_zero_sum_entropy_gap(
+      game.payoff_matrix(), state.ego_weights.size(), state.opp_weights.size(), 0.05);
+  expect_near_all(state.ego_weights, e.solution.row, 1e-12);
+  expect_near_all(state.opp_weights, e.solution.col, 1e-12);
+  EXPECT_EQ(support(state.ego_weights), static_cast<long>(state.ego_weights.size()));
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {

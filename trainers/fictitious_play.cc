@@ -36,16 +36,21 @@ std::vector<double> FspProblem::payoff_matrix() {
 }
 
 ZeroSumSolution restricted_nash(const std::vector<double>& payoffs, size_t ego_count,
-                                size_t opp_count, int equilibria, int k) {
+                                size_t opp_count, int equilibria, int k, double entropy_gap) {
   STLGAME_CHECK(equilibria >= 1, "at least one equilibrium");
+  if (entropy_gap > 0) {
+    STLGAME_CHECK(equilibria == 1, "the entropy-regularized equilibrium is unique");
+    return solve_zero_sum_entropy_gap(payoffs, ego_count, opp_count, entropy_gap).solution;
+  }
   return equilibria == 1 ? solve_zero_sum(payoffs, ego_count, opp_count)
                          : solve_zero_sum_central(payoffs, ego_count, opp_count, equilibria,
                                                   static_cast<uint64_t>(k));
 }
 
 std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
-    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count, int equilibria, int k) {
-  ZeroSumSolution s = restricted_nash(payoffs, ego_count, opp_count, equilibria, k);
+    const std::vector<double>& payoffs, size_t ego_count, size_t opp_count, int equilibria, int k,
+    double entropy_gap) {
+  ZeroSumSolution s = restricted_nash(payoffs, ego_count, opp_count, equilibria, k, entropy_gap);
   return {std::move(s.row), std::move(s.col)};
 }
 
@@ -130,14 +135,17 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
                 "several members per iteration need the nash rule");
   STLGAME_CHECK(options.nash_step == 1.0 || options.averaging == AveragingRule::kRestrictedNash,
                 "a Nash step needs the nash rule");
+  STLGAME_CHECK(
+      options.nash_entropy_gap == 0 || options.averaging == AveragingRule::kRestrictedNash,
+      "an entropy gap needs the nash rule");
   for (int k = state.next_iteration(); k < options.iterations; ++k) {
     const auto start = std::chrono::steady_clock::now();
     const int64_t steps_before = problem.simulated_steps();
     IterationSummary s = play_iteration(problem, state.ego_weights, state.opp_weights, k);
     if (options.averaging == AveragingRule::kRestrictedNash) {
-      auto [ego, opp] =
-          restricted_nash_weights(problem.payoff_matrix(), state.ego_weights.size() + m,
-                                  state.opp_weights.size() + m, options.nash_equilibria, k + 1);
+      auto [ego, opp] = restricted_nash_weights(
+          problem.payoff_matrix(), state.ego_weights.size() + m, state.opp_weights.size() + m,
+          options.nash_equilibria, k + 1, options.nash_entropy_gap);
       state.ego_weights = stepped_weights(state.ego_weights, ego, options.nash_step);
       state.opp_weights = stepped_weights(state.opp_weights, opp, options.nash_step);
     } else {

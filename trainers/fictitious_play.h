@@ -92,6 +92,11 @@ struct FspOptions {
   // A profile's exploitability is convex in it (zero-sum), so the smoothed average is never
   // more exploitable than the equilibria it mixes are on average (docs/fsp.md).
   double nash_step = 1.0;
+  // With kRestrictedNash and > 0: the equilibrium is the restricted game's
+  // entropy-regularized one whose gap is this (solve_zero_sum_entropy_gap), which plays
+  // every member that does nearly as well as the best, instead of an LP vertex; with
+  // nash_equilibria 1 only (it is unique).
+  double nash_entropy_gap = 0;
 };
 
 enum class CallbackResult { kContinue, kStop };
@@ -122,11 +127,13 @@ std::vector<double> stepped_weights(const std::vector<double>& previous,
 // Both players' restricted-game Nash weights for a payoff matrix [ego x opp], row-major:
 // the averages of iteration k. With equilibria > 1 the mean of that many equilibria
 // (solve_zero_sum_central, shuffled with seed k, so a resumed run and `stlgame meta-game`
-// find the same ones).
+// find the same ones). With entropy_gap > 0 instead the entropy-regularized equilibrium
+// of that gap (equilibria must be 1).
 ZeroSumSolution restricted_nash(const std::vector<double>& payoffs, size_t ego_count,
-                                size_t opp_count, int equilibria = 1, int k = 0);
+                                size_t opp_count, int equilibria = 1, int k = 0,
+                                double entropy_gap = 0);
 std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
     const std::vector<double>& payoffs, size_t ego_count, size_t opp_count, int equilibria = 1,
-    int k = 0);
+    int k = 0, double entropy_gap = 0);
 
 }  // namespace stlgame::trainers
