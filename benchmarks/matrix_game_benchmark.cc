@@ -13,7 +13,8 @@
 // side where half the rows and columns are copies of others plus U(-1e-7, 1e-7), clamped
 // to [-0.5, 0.5], float32; for each, certified or refused, and the certificate's gap.
 // --games: restricted games of runs (`stlgame meta-game` CSVs), each solved for one
-// equilibrium and for the mean of 8 (`--nash-equilibria 8`) with each scope.
+// equilibrium and for the mean of 8 (`--nash-equilibria 8`) with each scope, and for the
+// entropy-regularized equilibrium of gap 0.02 (`--nash-entropy-gap 0.02`).
 #include <Eigen/Dense>
 #include <chrono>
 #include <cstdio>
@@ -118,6 +119,29 @@ void games(int count, char** paths) {
     if (label.size() > 28) label = "..." + label.substr(label.size() - 25);
     for (const int vertices : {1, 8}) time_both(label.c_str(), a, m, n, vertices);
   }
+  std::printf(
+      "\nentropy-regularized equilibria of gap 0.02 (solve_zero_sum_entropy_gap; updates: "
+      "those of the last solve of its temperature search)\n");
+  std::printf("%-28s %10s %12s %9s %8s %10s\n", "game", "seconds", "temperature", "gap", "updates",
+              "support");
+  for (int i = 0; i < count; ++i) {
+    const stlgame::io::PayoffTable game =
+        stlgame::io::read_payoff_csv(paths[i], stlgame::io::PayoffPrecision::kFloat32);
+    std::string label = paths[i];
+    if (label.size() > 28) label = "..." + label.substr(label.size() - 25);
+    const auto start = std::chrono::steady_clock::now();
+    const stlgame::trainers::EntropyEquilibrium e =
+        stlgame::trainers::solve_zero_sum_entropy_gap(game.values, game.rows, game.cols, 0.02);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const auto played = [](const std::vector<double>& w) {
+      int c = 0;
+      for (const double x : w) c += x > 0;
+      return c;
+    };
+    std::printf("%-28s %10.3f %12.6g %9.6f %8d %4d / %d\n", label.c_str(), seconds, e.temperature,
+                e.gap, e.updates, played(e.solution.row), played(e.solution.col));
+  }
 }
 
 void stress() {
@@ -162,7 +186,8 @@ int main(int argc, char** argv) {
         "  times the zero-sum LP solver, on the whole game and on growing subgames, on\n"
         "  n x n restricted-game-like matrices (n = 100..800) and runs the near-duplicate\n"
         "  stress games; --games times it on restricted games of runs instead\n"
-        "  (`stlgame meta-game` CSVs), for 1 and 8 equilibria\n");
+        "  (`stlgame meta-game` CSVs), for 1 and 8 equilibria and the entropy-regularized\n"
+        "  equilibrium of gap 0.02\n");
     return 0;
   }
   try {
