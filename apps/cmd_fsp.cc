@@ -433,13 +433,15 @@ void run_exploit(const ExploitArgs& args) {
   }
   if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
   if (!args.temperature.empty()) check_temperatures(args.temperature);
-  const std::string out =
-      args.out.empty() ? dir + "/exploit_" + std::to_string(k) + ".json" : args.out;
+  const std::string out = !args.out.empty() ? args.out
+                          : args.tail > 1   ? dir + "/exploit_" + std::to_string(k) + "_tail" +
+                                                std::to_string(args.tail) + ".json"
+                                          : dir + "/exploit_" + std::to_string(k) + ".json";
   check_writable(out, "--out");  // before the BRs train, not after
   // the averages of iteration k, their mean over iterations k - tail + 1..k, or the
   // mixtures of --weights over its populations
   std::vector<double> ego_weights, opp_weights;
-  const int first = RunFolder::tail_first(k, args.tail, "--tail");
+  const int first = tail_first_iteration(k, args.tail, "--tail");
   if (args.weights.empty()) {
     ego_weights = run.mean_average_weights(first, k, Role::kEgo);
     opp_weights = run.mean_average_weights(first, k, Role::kOpp);
@@ -529,8 +531,10 @@ struct MetaGameArgs {
   std::string run;
   int iteration = -1;  // -1: the final populations
   int equilibria = 0;  // equilibria averaged (restricted_nash_weights); 0: the run's own
-  // >= 0: also the entropy-regularized equilibrium with this gap (0: none); -1: the run's
-  double entropy_gap = -1;
+  // > 0: also the entropy-regularized equilibrium with this gap (0: none); not given: the
+  // run's --nash-entropy-gap
+  double entropy_gap = 0;
+  bool entropy_gap_given = false;
   std::string out;
   std::string weights_out;
   std::string pure_weights_out;  // the best single members as weights (MixingValues)
@@ -545,10 +549,12 @@ void run_meta_game(const MetaGameArgs& args) {
       args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
   check_writable(out, "--out");
   const int equilibria = args.equilibria == 0 ? config.nash_equilibria : args.equilibria;
-  if (!(args.entropy_gap >= 0 || args.entropy_gap == -1) || !std::isfinite(args.entropy_gap)) {
-    throw UserError("--entropy-gap must be a number >= 0 (0: the LP's equilibrium)");
+  if (args.entropy_gap_given &&
+      (!(args.entropy_gap == 0 || args.entropy_gap >= trainers::kMinEntropyGap) ||
+       !std::isfinite(args.entropy_gap))) {
+    throw UserError("--entropy-gap must be 0 (the LP's equilibrium) or at least 0.001");
   }
-  const double entropy_gap = args.entropy_gap < 0 ? config.nash_entropy_gap : args.entropy_gap;
+  const double entropy_gap = args.entropy_gap_given ? args.entropy_gap : config.nash_entropy_gap;
   if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
   if (!args.pure_weights_out.empty()) check_writable(args.pure_weights_out, "--pure-weights-out");
   const size_t n = run.population_size(k);
@@ -574,48 +580,52 @@ void run_meta_game(const MetaGameArgs& args) {
       "j)\n",
       out.c_str(), n, n);
   // Its Nash equilibrium: under --averaging nash, the one the loop found, the averages of
-  // iteration k (with --nash-step s < 1 the averages only moved a step s toward it).
+  // iteration k (unless the run stepped toward it, --nash-step, or used the entropy-
+  // regularized equilibrium below, --nash-entropy-gap).
   const trainers::ZeroSumSolution s = trainers::restricted_nash(a, n, n, equilibria, k);
-  if (config.nash_entropy_gap > 0 && entropy_gap == config.nash_entropy_gap) {
-    std::fprintf(stderr,
-                 "[meta-game] the run's averages are the entropy-regularized equilibrium of gap "
-                 "%g (--nash-entropy-gap), below\n",
-                 config.nash_entropy_gap);
+  std::printf(
+      "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
+      equilibria == 1 ? "" : (" (mean of " + std::to_string(s.equilibria) + " equilibria)").c_str(),
+      s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
+  // The entropy-regularized equilibrium that gives up --entropy-gap against the
+  // population's own members: a hedge that spreads over the near-equilibrium members.
+  // When asked for, it is the mixture the lines below and --weights-out are about.
+  std::vector<double> ego = s.row, opp = s.col;
+  double value = s.value;
+  if (entropy_gap > 0) {
+    const trainers::EntropyEquilibrium e =
+        trainers::solve_zero_sum_entropy_gap(a, n, n, entropy_gap);
+    std::printf(
+        "entropy-regularized equilibrium: temperature %.6g, gap %.6f, value %.6f, support ego "
+        "%zu, opp %zu (%lld updates%s)\n",
+        e.temperature, e.gap, e.solution.value, trainers::played_members(e.solution.row).size(),
+        trainers::played_members(e.solution.col).size(), static_cast<long long>(e.updates),
+        e.converged ? "" : ", stopped at the cap before converging");
+    ego = e.solution.row;
+    opp = e.solution.col;
+    value = e.solution.value;
   }
   if (config.nash_step != 1.0) {
     std::fprintf(stderr,
                  "[meta-game] the run's averages moved a step %g toward each iteration's "
                  "equilibrium (--nash-step), so they are not this equilibrium\n",
                  config.nash_step);
+  } else if (config.nash_entropy_gap > 0 && entropy_gap == config.nash_entropy_gap) {
+    std::fprintf(stderr,
+                 "[meta-game] the run's averages are the entropy-regularized equilibrium of gap "
+                 "%g (--nash-entropy-gap)\n",
+                 config.nash_entropy_gap);
   }
-  std::printf(
-      "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
-      equilibria == 1 ? "" : (" (mean of " + std::to_string(s.equilibria) + " equilibria)").c_str(),
-      s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
-  // What mixing buys: a single member's guarantee, and the equilibrium mixture against a
-  // member told which member it meets (a closed-loop BR can learn that in an episode).
-  const trainers::MixingValues m = trainers::mixing_values(a, n, n, s.row, s.col);
+  // What mixing buys: a single member's guarantee, and the mixture against a member told
+  // which member it meets (a closed-loop BR can learn that in an episode).
+  const trainers::MixingValues m = trainers::mixing_values(a, n, n, ego, opp);
   std::printf(
       "pure members: the best ego member (slot %zu) guarantees %.6f, the best opp member "
       "(slot %zu) %.6f\n"
       "against an informed member: the ego's mixture %.6f (value - this: %.6f), the opp's "
       "%.6f (this - value: %.6f)\n",
       m.row_pure_index, m.row_pure, m.col_pure_index, m.col_pure, m.row_vs_informed,
-      s.value - m.row_vs_informed, m.col_vs_informed, m.col_vs_informed - s.value);
-  // The entropy-regularized equilibrium that gives up --entropy-gap against the
-  // population's own members: a hedge that spreads over the near-equilibrium members.
-  std::vector<double> ego = s.row, opp = s.col;
-  if (entropy_gap > 0) {
-    const trainers::EntropyEquilibrium e =
-        trainers::solve_zero_sum_entropy_gap(a, n, n, entropy_gap);
-    std::printf(
-        "entropy-regularized equilibrium: temperature %.6g, gap %.6f, value %.6f, support ego "
-        "%zu, opp %zu (%d updates)\n",
-        e.temperature, e.gap, e.solution.value, trainers::played_members(e.solution.row).size(),
-        trainers::played_members(e.solution.col).size(), e.updates);
-    ego = e.solution.row;
-    opp = e.solution.col;
-  }
+      value - m.row_vs_informed, m.col_vs_informed, m.col_vs_informed - value);
   if (!args.weights_out.empty()) {
     write_weights_csv(args.weights_out, ego, opp);
     std::printf("written: %s (the %s's weights; stlgame exploit --weights checks them)\n",
@@ -671,7 +681,9 @@ void register_exploit_command(CLI::App& app) {
                   "iterations k-9..k) instead of the averages of iteration k alone")
       ->capture_default_str()
       ->excludes(weights);
-  cmd->add_option("--out", args->out, "JSON result (default RUN/exploit_K.json)");
+  cmd->add_option("--out", args->out,
+                  "JSON result (default RUN/exploit_K.json; with --tail W, "
+                  "RUN/exploit_K_tailW.json)");
   cmd->callback([args]() { run_exploit(*args); });
 }
 
@@ -690,7 +702,7 @@ void register_meta_game_command(CLI::App& app) {
                   "the mean of N equilibria (the LP's vertex and N-1 from shuffled copies of "
                   "the game; degenerate games have many), default the run's --nash-equilibria")
       ->check(CLI::PositiveNumber);
-  cmd->add_option(
+  CLI::Option* entropy_gap = cmd->add_option(
       "--entropy-gap", args->entropy_gap,
       "also solve the entropy-regularized (logit) equilibrium that gives up this "
       "much against the population's members (its gap, e.g. 0.01), which spreads "
@@ -701,7 +713,10 @@ void register_meta_game_command(CLI::App& app) {
   cmd->add_option("--pure-weights-out", args->pure_weights_out,
                   "also write the best single members (the ego's max-min, the opp's min-max "
                   "member) as weights, CSV 'slot,ego,opp'");
-  cmd->callback([args]() { run_meta_game(*args); });
+  cmd->callback([args, entropy_gap]() {
+    args->entropy_gap_given = entropy_gap->count() > 0;
+    run_meta_game(*args);
+  });
 }
 
 void register_fsp_command(CLI::App& app) {

@@ -164,8 +164,11 @@ void FspConfig::validate() const {
     throw UserError("--nash-step below 1 needs --averaging nash: the '" + averaging +
                     "' rule solves no game");
   }
-  if (!(nash_entropy_gap >= 0) || !std::isfinite(nash_entropy_gap)) {
-    throw UserError("--nash-entropy-gap must be a number >= 0 (0: the LP's equilibrium)");
+  if (!(nash_entropy_gap == 0 || nash_entropy_gap >= trainers::kMinEntropyGap) ||
+      !std::isfinite(nash_entropy_gap)) {
+    throw UserError(
+        "--nash-entropy-gap must be 0 (the LP's equilibrium) or at least 0.001 "
+        "(smaller gaps take too many updates to solve)");
   }
   if (nash_entropy_gap > 0 && averaging != "nash") {
     throw UserError("--nash-entropy-gap needs --averaging nash: the '" + averaging +

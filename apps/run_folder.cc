@@ -266,7 +266,7 @@ std::vector<double> RunFolder::mean_average_weights(int first, int last, Role ro
   return mean;
 }
 
-int RunFolder::tail_first(int k, int window, const std::string& flag) {
+int tail_first_iteration(int k, int window, const std::string& flag) {
   if (window < 1 || window > k + 1) {
     throw UserError(flag + " " + std::to_string(window) + " must be in 1.." +
                     std::to_string(k + 1) + ": the averages of iterations 0.." + std::to_string(k) +
@@ -310,6 +310,10 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
       sel.first = sel.last = parse_index(value, text, what);
       return;
     }
+    if (dash == 0 || dash + 1 == value.size()) {
+      throw UserError(what + " '" + text + "': expected " + key +
+                      "=I-J with two non-negative integers");
+    }
     sel.first = parse_index(value.substr(0, dash), text, what);
     sel.last = parse_index(value.substr(dash + 1), text, what);
     if (sel.first > sel.last) {
@@ -341,11 +345,8 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
 RunSelection tail_selection(const RunFolder& run, int k, int window, const std::string& flag) {
   if (window == 1) return parse_run_selection(k < 0 ? "avg" : "avg=" + std::to_string(k), flag);
   const int last = run.iteration(k);
-  const int first = RunFolder::tail_first(last, window, flag);
-  return parse_run_selection(first == last
-                                 ? "avg=" + std::to_string(last)
-                                 : "avg=" + std::to_string(first) + "-" + std::to_string(last),
-                             flag);
+  const int first = tail_first_iteration(last, window, flag);  // < last: window >= 2
+  return parse_run_selection("avg=" + std::to_string(first) + "-" + std::to_string(last), flag);
 }
 
 policies::MixturePolicy select_policy(const RunFolder& run, Role role, const RunSelection& sel,

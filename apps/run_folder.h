@@ -83,9 +83,6 @@ struct RunFolder {
   // over the population_size(last) slots: the averages of an iteration weight only the
   // members it had, and the populations only grow.
   std::vector<double> mean_average_weights(int first, int last, trainers::Role role) const;
-  // The first iteration of the tail mean of the `window` averages ending at iteration k;
-  // UserError naming `flag` unless 1 <= window <= k + 1.
-  static int tail_first(int k, int window, const std::string& flag);
   policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
 };
 
@@ -101,6 +98,9 @@ struct RunSelection {
 
 // Parses a selection string (see above); UserError naming `what` otherwise.
 RunSelection parse_run_selection(const std::string& text, const std::string& what);
+// The first iteration of the tail mean of the `window` averages ending at iteration k,
+// k - window + 1; UserError naming `flag` unless 1 <= window <= k + 1.
+int tail_first_iteration(int k, int window, const std::string& flag);
 // The selection of the mean of the `window` averages ending at iteration k (-1: the final
 // averages; window 1: avg=k alone), as a command's --iteration and --tail name it.
 RunSelection tail_selection(const RunFolder& run, int k, int window, const std::string& flag);

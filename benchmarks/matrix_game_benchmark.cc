@@ -121,7 +121,7 @@ void games(int count, char** paths) {
   }
   std::printf(
       "\nentropy-regularized equilibria of gap 0.02 (solve_zero_sum_entropy_gap; updates: "
-      "those of the last solve of its temperature search)\n");
+      "those of the solve the temperature search returned)\n");
   std::printf("%-28s %10s %12s %9s %8s %10s\n", "game", "seconds", "temperature", "gap", "updates",
               "support");
   for (int i = 0; i < count; ++i) {

@@ -78,7 +78,8 @@ expect_error fsp_equilibria_uniform "--nash-equilibria 4 needs --averaging nash:
 expect_error fsp_equilibria_zero "--nash-equilibria must be >= 1" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 0 --out "$tmp/run_keep"
 expect_error fsp_step_uniform "--nash-step below 1 needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-step 0.5 --out "$tmp/run_keep"
 expect_error fsp_step_zero "--nash-step must be in (0, 1]" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-step 0 --out "$tmp/run_keep"
-expect_error fsp_entropy_negative "--nash-entropy-gap must be a number >= 0" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-entropy-gap -0.1 --out "$tmp/run_keep"
+expect_error fsp_entropy_small "--nash-entropy-gap must be 0 (the LP's equilibrium) or at least 0.001 (smaller gaps take too many updates to solve)" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-entropy-gap 0.0002 --out "$tmp/run_keep"
+expect_error fsp_entropy_negative "--nash-entropy-gap must be 0 (the LP's equilibrium) or at least 0.001" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-entropy-gap -0.1 --out "$tmp/run_keep"
 expect_error fsp_entropy_uniform "--nash-entropy-gap needs --averaging nash: the 'uniform' rule solves no game" fsp --scenario "$configs/vehicles.yaml" --nash-entropy-gap 0.02 --out "$tmp/run_keep"
 expect_error fsp_entropy_equilibria "--nash-entropy-gap and --nash-equilibria 4 exclude each other" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-equilibria 4 --nash-entropy-gap 0.02 --out "$tmp/run_keep"
 expect_error fsp_step_big "--nash-step must be in (0, 1]" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-step 1.5 --out "$tmp/run_keep"
@@ -193,7 +194,9 @@ expect_error meta_game_iteration "--iteration 3 is out of range: the run has 2 f
 expect_error meta_game_out "cannot write into folder" meta-game --run "$tmp/run1" --out "$tmp/none/g.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 expect_error meta_game_equilibria "--nash-equilibria" meta-game --run "$tmp/run1" --nash-equilibria 0
-expect_error meta_game_entropy_gap "--entropy-gap must be a number >= 0 (0: the LP's equilibrium)" meta-game --run "$tmp/run1" --entropy-gap -0.5
+expect_error meta_game_entropy_gap "--entropy-gap must be 0 (the LP's equilibrium) or at least 0.001" meta-game --run "$tmp/run1" --entropy-gap -0.5
+expect_error meta_game_entropy_small "--entropy-gap must be 0 (the LP's equilibrium) or at least 0.001" meta-game --run "$tmp/run1" --entropy-gap 0.0005
+expect_error meta_game_entropy_sentinel "--entropy-gap must be 0 (the LP's equilibrium) or at least 0.001" meta-game --run "$tmp/run1" --entropy-gap -1
 expect_error meta_game_weights_out "--weights-out '$tmp/none/w.csv': cannot write into folder" meta-game --run "$tmp/run1" --weights-out "$tmp/none/w.csv"
 [ -e "$tmp/run1/meta_game_2.csv" ] && { echo "FAIL: a refused meta-game wrote a CSV"; fail=1; }
 # exploit --weights: mixtures of the final populations (3 slots), checked before any BR trains
@@ -223,6 +226,8 @@ expect_error eval_weights_empty "expected avg, avg=K, avg=I-J, br=K, brs=I-J or 
 expect_error export_tail_long "--tail 4 must be in 1..3" export --run "$tmp/run1" --role ego --tail 4 --out "$tmp/x.pt"
 expect_error export_tail_iteration "--iteration 5 is out of range" export --run "$tmp/run1" --role ego --iteration 5 --tail 2 --out "$tmp/x.pt"
 expect_error export_tail_br "excludes" export --run "$tmp/run1" --role ego --br 1 --tail 2 --out "$tmp/x.pt"
+expect_error eval_mean_open "'avg=1-': expected avg=I-J with two non-negative integers" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=1-" --opp "$tmp/run1:avg"
+expect_error eval_mean_negative "'avg=-1': expected avg=I-J with two non-negative integers" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=-1" --opp "$tmp/run1:avg"
 expect_error eval_mean_order "'avg=2-1': I must be <= J in avg=I-J" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=2-1" --opp "$tmp/run1:avg"
 expect_error eval_mean_range "iteration 3 is out of range" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=1-3" --opp "$tmp/run1:avg"
 [ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export --weights or --tail wrote x.pt"; fail=1; }

@@ -489,7 +489,15 @@ TEST(ZeroSumSolver, EntropyEquilibriumWithAGivenGapSpreadsBeyondTheLpVertex) {
       solve_zero_sum_entropy_gap(std::vector<double>(6, 0.3), 2, 3, 0.01);
   expect_near_all(flat.solution.row, {0.5, 0.5}, 1e-12);
   expect_near_all(flat.solution.col, {1.0 / 3, 1.0 / 3, 1.0 / 3}, 1e-12);
-  EXPECT_EQ(flat.gap, 0);
+  EXPECT_NEAR(flat.gap, 0, 1e-15);
+  // a constant added to the game moves no weight (the solver centres the payoffs)
+  std::vector<double> shifted = a;
+  for (double& v : shifted) v += 5;
+  const EntropyEquilibrium moved = solve_zero_sum_entropy(shifted, m, n, e.temperature);
+  expect_near_all(moved.solution.row, e.solution.row, 1e-9);
+  expect_near_all(moved.solution.col, e.solution.col, 1e-9);
+  EXPECT_NEAR(moved.solution.value, e.solution.value + 5, 1e-9);
+  EXPECT_TRUE(moved.converged);
 }
 
 TEST(FictitiousPlay, RestrictedNashRuleSolvesRockPaperScissorsExactly) {

@@ -36,6 +36,15 @@ done
 # --entropy-gap 0.01: the entropy-regularized equilibrium of the final game, as weights
 "$bin" --threads 1 meta-game --run "$tmp/run" --entropy-gap 0.01 --weights-out "$tmp/we.csv" \
   >"$tmp/we.txt" 2>&1 || { cat "$tmp/we.txt"; exit 1; }
+# a run whose averages are entropy-regularized equilibria of gap 0.01: meta-game, by
+# default, finds its final averages and says so
+"$bin" --threads 1 fsp --scenario "$scenario" --init 1 --iterations 2 --epochs 10 --restarts 2 \
+  --keep-restarts 2 --averaging nash --nash-entropy-gap 0.01 --seed 5 --hidden 8 --plot-samples 0 \
+  --no-plots --out "$tmp/rune" >/dev/null 2>"$tmp/fspe.log" || { cat "$tmp/fspe.log"; exit 1; }
+"$bin" --threads 1 meta-game --run "$tmp/rune" --weights-out "$tmp/wre.csv" >"$tmp/wre.txt" \
+  2>"$tmp/wre.log" || { cat "$tmp/wre.log"; exit 1; }
+grep -q "the run's averages are the entropy-regularized equilibrium of gap 0.01" "$tmp/wre.log" ||
+  { echo "FAIL meta-game of a --nash-entropy-gap run: no note in $(cat "$tmp/wre.log")"; exit 1; }
 # a run whose averages are means of 3 equilibria: meta-game of iteration 1 finds them
 "$bin" --threads 1 fsp --scenario "$scenario" --init 1 --iterations 2 --epochs 10 --restarts 2 \
   --keep-restarts 2 --averaging nash --nash-equilibria 3 --seed 5 --hidden 8 --plot-samples 0 \
@@ -136,6 +145,10 @@ else:
         print("FAIL --entropy-gap: the printed supports are not the written weights'"); ok = False
     if abs(sum(ex) - 1) > 1e-9 or abs(sum(ey) - 1) > 1e-9:
         print("FAIL --entropy-gap: the weights are not distributions"); ok = False
+staten = json.load(open(f"{tmp}/rune/state.json"))
+wre = [(float(r[1]), float(r[2])) for r in list(csv.reader(open(f"{tmp}/wre.csv")))[1:]]
+if [w[0] for w in wre] != staten["ego_weights"] or [w[1] for w in wre] != staten["opp_weights"]:
+    print("FAIL meta-game of a --nash-entropy-gap run: its weights are not the run's final averages"); ok = False
 # exploit records the mixtures it checked: the final averages, or under --tail 2 the mean
 # of iteration 2's averages (5 slots, padded to 7) and the final ones
 tail2 = json.load(open(f"{tmp}/exploit_tail2.json"))

@@ -516,8 +516,9 @@ EntropyEquilibrium solve_zero_sum_entropy(const std::vector<double>& a, size_t r
   Eigen::VectorXd x = u.array().exp(), y = v.array().exp();
   constexpr double kResidual = 1e-10;
   constexpr int kCheckEvery = 16;
-  // (1 - eta tau)^updates < 1e-16 of the start, and then some
-  const int most = 64 + static_cast<int>(std::ceil(40.0 / (eta * temperature)));
+  // (1 - eta tau)^updates < 1e-16 of the start, and then some; at most a million
+  const double theory = 64 + std::ceil(40.0 / (eta * temperature));
+  const int64_t most = static_cast<int64_t>(std::min(theory, 1e6));
   EntropyEquilibrium e;
   e.temperature = temperature;
   for (e.updates = 0;; ++e.updates) {
@@ -526,10 +527,13 @@ EntropyEquilibrium solve_zero_sum_entropy(const std::vector<double>& a, size_t r
       Eigen::VectorXd bx = centred * y / temperature, by = -(centred.transpose() * x) / temperature;
       log_normalize(bx);
       log_normalize(by);
-      const double residual = std::max((bx.array().exp() - x.array()).abs().maxCoeff(),
-                                       (by.array().exp() - y.array()).abs().maxCoeff());
-      if (residual < kResidual) break;
-      STLGAME_CHECK(e.updates < most, "the entropy-regularized update converges");
+      e.residual = std::max((bx.array().exp() - x.array()).abs().maxCoeff(),
+                            (by.array().exp() - y.array()).abs().maxCoeff());
+      if (e.residual < kResidual) break;
+      if (e.updates >= most) {
+        e.converged = false;
+        break;
+      }
     }
     Eigen::VectorXd u_bar = keep * u + eta * (centred * y);
     Eigen::VectorXd v_bar = keep * v - eta * (centred.transpose() * x);
@@ -556,7 +560,7 @@ EntropyEquilibrium solve_zero_sum_entropy(const std::vector<double>& a, size_t r
 EntropyEquilibrium solve_zero_sum_entropy_gap(const std::vector<double>& a, size_t rows,
                                               size_t cols, double gap) {
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  STLGAME_CHECK(gap > 0 && std::isfinite(gap), "a gap > 0");
+  STLGAME_CHECK(gap >= kMinEntropyGap && std::isfinite(gap), "a gap >= kMinEntropyGap");
   const auto within = [gap](const EntropyEquilibrium& e) {
     return e.gap <= gap && e.gap >= 0.99 * gap;
   };

@@ -56,21 +56,32 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
 // pure deviations gain, together) is at most tau (ln rows + ln cols). Solved by the
 // predictive multiplicative-weights update of Cen, Wei and Chi (2021), which converges
 // linearly, to a fixed-point residual of 1e-10 in each strategy's weight. Weights below
-// 1e-12 are then set to 0, as in the LP's solutions, and the gap is that mixture's.
+// 1e-12 are then set to 0, as in the LP's solutions, and the gap is that mixture's. Not
+// invariant to duplicates: a strategy held twice gets twice the weight in total.
 struct EntropyEquilibrium {
   ZeroSumSolution solution;  // value: row^T A col, without the entropy terms
   double temperature = 0;    // tau
   double gap = 0;            // max_i (A col)_i - min_j (A^T row)_j: >= 0, 0 at a Nash
-  int updates = 0;           // predictive updates it took
+  int64_t updates = 0;       // predictive updates it took
+  // false if the update stopped at its cap (a million updates, or the count after which
+  // theory says it has converged) with the fixed-point residual above 1e-10: the mixture
+  // is then the last iterate, and `gap` is still its exact gap
+  bool converged = true;
+  double residual = 0;  // the fixed-point residual at the end (largest weight difference)
 };
+// The smallest gap solve_zero_sum_entropy_gap and the commands that use it accept: the
+// updates needed grow as (payoff range) / gap, and below this a solve of a restricted game
+// of a few hundred members takes minutes.
+constexpr double kMinEntropyGap = 1e-3;
 EntropyEquilibrium solve_zero_sum_entropy(const std::vector<double>& a, size_t rows, size_t cols,
                                           double temperature);
-// The entropy-regularized equilibrium whose gap is `gap` (> 0) within 1%: the temperature
-// found by bisection on its logarithm, between gap / (ln rows + ln cols), where the gap
+// The entropy-regularized equilibrium whose gap is `gap` (>= kMinEntropyGap) within 1%: the
+// temperature found by bisection on its logarithm, between gap / (ln rows + ln cols), where the gap
 // is at most `gap`, and the first temperature up from there whose gap exceeds it. The most
-// spread mixture that gives up at most `gap` against the game's own strategies; if even
-// uniform play (tau -> infinity) gives up less, the equilibrium at a temperature of 1e6
-// payoff ranges.
+// spread mixture that gives up at most `gap` against the game's own strategies. The gap need
+// not grow with the temperature: if no temperature up to 1e6 payoff ranges gives up as
+// much (e.g. when uniform weights over the strategies are an equilibrium), the
+// equilibrium at that temperature, (near) uniform play.
 EntropyEquilibrium solve_zero_sum_entropy_gap(const std::vector<double>& a, size_t rows,
                                               size_t cols, double gap);
 
