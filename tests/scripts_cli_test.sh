@@ -168,6 +168,12 @@ if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploi
      --check exploit_other.json > "$tmp/out" 2>&1 || ! grep -qF "| 1.500 (0.700, 0.800) |" "$tmp/out"; then
   echo "FAIL exploitability_table with two --check:"; cat "$tmp/out"; fail=1
 fi
+# A check of another mixture (exploit --tail 2) cannot join the run's own checks.
+echo '{"iteration": 2, "exploitability": 0.3, "gain_ego": 0.1, "gain_opp": 0.2, "tail": 2, "weights": null}' \
+  > "$tmp/stale/exploit_tail.json"
+expect_error exploitability_table_check_mixtures "checked different mixtures" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_temps.json \
+  --check exploit_tail.json
 expect_error exploitability_table_check_missing "exploit_none.json does not exist" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_none.json
 expect_error exploitability_table_check_path "--check names a file in each run folder" \
