@@ -549,11 +549,7 @@ void run_meta_game(const MetaGameArgs& args) {
       args.out.empty() ? dir + "/meta_game_" + std::to_string(k) + ".csv" : args.out;
   check_writable(out, "--out");
   const int equilibria = args.equilibria == 0 ? config.nash_equilibria : args.equilibria;
-  if (args.entropy_gap_given &&
-      (!(args.entropy_gap == 0 || args.entropy_gap >= trainers::kMinEntropyGap) ||
-       !std::isfinite(args.entropy_gap))) {
-    throw UserError("--entropy-gap must be 0 (the LP's equilibrium) or at least 0.001");
-  }
+  if (args.entropy_gap_given) check_entropy_gap(args.entropy_gap, "--entropy-gap");
   const double entropy_gap = args.entropy_gap_given ? args.entropy_gap : config.nash_entropy_gap;
   if (!args.weights_out.empty()) check_writable(args.weights_out, "--weights-out");
   if (!args.pure_weights_out.empty()) check_writable(args.pure_weights_out, "--pure-weights-out");

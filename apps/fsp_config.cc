@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "stlgame/error.h"
 #include "stlgame/io/yaml_config.h"
@@ -164,12 +165,7 @@ void FspConfig::validate() const {
     throw UserError("--nash-step below 1 needs --averaging nash: the '" + averaging +
                     "' rule solves no game");
   }
-  if (!(nash_entropy_gap == 0 || nash_entropy_gap >= trainers::kMinEntropyGap) ||
-      !std::isfinite(nash_entropy_gap)) {
-    throw UserError(
-        "--nash-entropy-gap must be 0 (the LP's equilibrium) or at least 0.001 "
-        "(smaller gaps take too many updates to solve)");
-  }
+  check_entropy_gap(nash_entropy_gap, "--nash-entropy-gap");
   if (nash_entropy_gap > 0 && averaging != "nash") {
     throw UserError("--nash-entropy-gap needs --averaging nash: the '" + averaging +
                     "' rule solves no game");
@@ -224,6 +220,14 @@ void check_temperatures(const std::vector<double>& temperatures) {
   for (const double k : temperatures) {
     if (!(k > 0) || !std::isfinite(k)) throw UserError("--temperature must be > 0");
   }
+}
+
+void check_entropy_gap(double gap, const std::string& flag) {
+  if ((gap == 0 || gap >= trainers::kMinEntropyGap) && std::isfinite(gap)) return;
+  char least[32];
+  std::snprintf(least, sizeof least, "%g", trainers::kMinEntropyGap);
+  throw UserError(flag + " must be 0 (the LP's equilibrium) or at least " + least +
+                  " (smaller gaps take too many updates to solve)");
 }
 
 std::string flag_name(const std::string& key) {

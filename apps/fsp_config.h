@@ -17,6 +17,10 @@ std::string flag_name(const std::string& key);
 // Refuses an empty --temperature list or a value that is not > 0 and finite.
 void check_temperatures(const std::vector<double>& temperatures);
 
+// Refuses an entropy gap (`flag`: --nash-entropy-gap, meta-game's --entropy-gap) that is
+// neither 0 (the LP's equilibrium) nor at least trainers::kMinEntropyGap and finite.
+void check_entropy_gap(double gap, const std::string& flag);
+
 // Every setting of a run. Written to RUN/config.yaml and read back by --resume.
 struct FspConfig {
   std::string scenario;  // path as given

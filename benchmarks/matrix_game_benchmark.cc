@@ -110,37 +110,34 @@ void timing() {
 void games(int count, char** paths) {
   std::printf("restricted games of runs\n");
   print_header();
+  std::vector<stlgame::io::PayoffTable> tables;
+  std::vector<std::string> labels;
   for (int i = 0; i < count; ++i) {
-    const stlgame::io::PayoffTable game =
-        stlgame::io::read_payoff_csv(paths[i], stlgame::io::PayoffPrecision::kFloat32);
-    const std::vector<double>& a = game.values;
-    const size_t m = game.rows, n = game.cols;
+    tables.push_back(
+        stlgame::io::read_payoff_csv(paths[i], stlgame::io::PayoffPrecision::kFloat32));
     std::string label = paths[i];
     if (label.size() > 28) label = "..." + label.substr(label.size() - 25);
-    for (const int vertices : {1, 8}) time_both(label.c_str(), a, m, n, vertices);
+    labels.push_back(label);
+    const stlgame::io::PayoffTable& game = tables.back();
+    for (const int vertices : {1, 8}) {
+      time_both(label.c_str(), game.values, game.rows, game.cols, vertices);
+    }
   }
   std::printf(
       "\nentropy-regularized equilibria of gap 0.02 (solve_zero_sum_entropy_gap; updates: "
       "those of the solve the temperature search returned)\n");
   std::printf("%-28s %10s %12s %9s %8s %10s\n", "game", "seconds", "temperature", "gap", "updates",
               "support");
-  for (int i = 0; i < count; ++i) {
-    const stlgame::io::PayoffTable game =
-        stlgame::io::read_payoff_csv(paths[i], stlgame::io::PayoffPrecision::kFloat32);
-    std::string label = paths[i];
-    if (label.size() > 28) label = "..." + label.substr(label.size() - 25);
+  for (size_t i = 0; i < tables.size(); ++i) {
+    const stlgame::io::PayoffTable& game = tables[i];
     const auto start = std::chrono::steady_clock::now();
     const stlgame::trainers::EntropyEquilibrium e =
         stlgame::trainers::solve_zero_sum_entropy_gap(game.values, game.rows, game.cols, 0.02);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const auto played = [](const std::vector<double>& w) {
-      int c = 0;
-      for (const double x : w) c += x > 0;
-      return c;
-    };
-    std::printf("%-28s %10.3f %12.6g %9.6f %8d %4d / %d\n", label.c_str(), seconds, e.temperature,
-                e.gap, e.updates, played(e.solution.row), played(e.solution.col));
+    std::printf("%-28s %10.3f %12.6g %9.6f %8lld %4ld / %ld\n", labels[i].c_str(), seconds,
+                e.temperature, e.gap, static_cast<long long>(e.updates), support(e.solution.row),
+                support(e.solution.col));
   }
 }
 
