@@ -90,6 +90,7 @@ add_library(stlgame_trainers
   trainers/matrix_game.cc
   trainers/gradient_best_response.cc
   trainers/stl_fsp.cc
+  trainers/profile_refinement.cc
   trainers/ppo_best_response.cc
 )
 target_link_libraries(stlgame_trainers PUBLIC stlgame_policies)

@@ -47,6 +47,7 @@
 #include "trainers/best_response.h"
 #include "trainers/matrix_game.h"
 #include "trainers/ppo.h"
+#include "trainers/profile_refinement.h"
 #include "trainers/rollout.h"
 #include "trainers/stl_fsp.h"
 
@@ -415,8 +416,17 @@ struct ExploitArgs {
   std::vector<double> temperature;  // LSE temperatures of the fresh BRs; empty: the run's
   std::string weights;              // a mixture file (meta-game --weights-out) instead of the run's
   int tail = 1;                     // the mean of the last `tail` averages up to the iteration
+  std::string refined;              // a `stlgame refine` folder: its profile instead
   std::string out;
 };
+
+// What `exploit --refined DIR` reads of DIR/refine.json.
+struct RefinedSource {
+  int iteration = 0;
+  size_t population = 0;  // the components are the slots after it
+  size_t components = 0;
+};
+RefinedSource read_refined_source(const std::string& dir);
 
 void run_exploit(const ExploitArgs& args) {
   const std::string& dir = args.run;
@@ -425,7 +435,25 @@ void run_exploit(const ExploitArgs& args) {
   const envs::Scenario& scenario = run.scenario;
   const trainers::FspState& state = run.state;
   const int done = run.done();
-  const int k = run.iteration(args.iteration);
+  const bool refined = !args.refined.empty();
+  const RefinedSource source = refined ? read_refined_source(args.refined) : RefinedSource{};
+  if (refined && args.tail > 1) throw UserError("--tail and --refined exclude each other");
+  if (refined && args.iteration >= 0 && args.iteration != source.iteration) {
+    throw UserError("--iteration " + std::to_string(args.iteration) + ", but " + args.refined +
+                    " refines iteration " + std::to_string(source.iteration));
+  }
+  if (refined && source.iteration > done) {
+    throw UserError(args.refined + " refines iteration " + std::to_string(source.iteration) +
+                    ", but " + dir + " has " + std::to_string(done) +
+                    " finished iterations: another run?");
+  }
+  const int k = run.iteration(refined ? source.iteration : args.iteration);
+  if (refined && source.population != run.population_size(k)) {
+    throw UserError(args.refined + " refines populations of " + std::to_string(source.population) +
+                    " members, but " + dir + " has " + std::to_string(run.population_size(k)) +
+                    " at iteration " + std::to_string(k) + ": another run?");
+  }
+  const size_t slots = run.population_size(k) + source.components;
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
   if (args.population_members < 1) throw UserError("--population-members must be >= 1");
   if (args.population_members > 1 && !args.from_population) {
@@ -434,6 +462,7 @@ void run_exploit(const ExploitArgs& args) {
   if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
   if (!args.temperature.empty()) check_temperatures(args.temperature);
   const std::string out = !args.out.empty() ? args.out
+                          : refined         ? args.refined + "/exploit.json"
                           : args.tail > 1   ? dir + "/exploit_" + std::to_string(k) + "_tail" +
                                                 std::to_string(args.tail) + ".json"
                                           : dir + "/exploit_" + std::to_string(k) + ".json";
@@ -442,15 +471,19 @@ void run_exploit(const ExploitArgs& args) {
   // mixtures of --weights over its populations
   std::vector<double> ego_weights, opp_weights;
   const int first = tail_first_iteration(k, args.tail, "--tail");
-  if (args.weights.empty()) {
+  const std::string weights_file = !args.weights.empty() ? args.weights
+                                   : refined             ? args.refined + "/weights.csv"
+                                                         : "";
+  if (weights_file.empty()) {
     ego_weights = run.mean_average_weights(first, k, Role::kEgo);
     opp_weights = run.mean_average_weights(first, k, Role::kOpp);
   } else {
-    std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights);
-    if (ego_weights.size() != run.population_size(k)) {
-      throw UserError(args.weights + ": " + std::to_string(ego_weights.size()) +
-                      " slots, but the populations of iteration " + std::to_string(k) + " have " +
-                      std::to_string(run.population_size(k)));
+    std::tie(ego_weights, opp_weights) = read_weights_csv(weights_file);
+    if (ego_weights.size() != slots) {
+      throw UserError(weights_file + ": " + std::to_string(ego_weights.size()) +
+                      " slots, but the populations of iteration " + std::to_string(k) +
+                      (refined ? " and the refined components" : "") + " have " +
+                      std::to_string(slots));
     }
   }
 
@@ -472,11 +505,25 @@ void run_exploit(const ExploitArgs& args) {
   options.keep_restarts = 1;  // the check measures its BRs; it grows no population
   trainers::StlFspProblem problem(scenario, oracle, options, "");
   problem.load_populations_from(dir + "/policies", run.population_size(k));
+  if (refined) {
+    std::vector<policies::LstmStack> ego, opp;
+    std::vector<std::string> paths;
+    const auto options = at::TensorOptions().dtype(br.dtype);
+    for (size_t c = 0; c < source.components; ++c) {
+      for (const Role role : {Role::kEgo, Role::kOpp}) {
+        paths.push_back(trainers::StlFspProblem::policy_path(args.refined + "/policies", role, c));
+        (role == Role::kEgo ? ego : opp)
+            .push_back(policies::LstmStack::load(paths.back(), options));
+      }
+    }
+    problem.append_members(ego, opp, paths);
+  }
   Progress progress(1, "exploit");
   problem.set_progress([&progress](const trainers::BrProgress& bp) { progress.on_epoch(bp); });
-  const std::string against = !args.weights.empty()
-                                  ? "the mixtures of " + args.weights +
-                                        " over the populations of iteration " + std::to_string(k)
+  const std::string against = !weights_file.empty()
+                                  ? "the mixtures of " + weights_file +
+                                        " over the populations of iteration " + std::to_string(k) +
+                                        (refined ? " and the refined components" : "")
                               : first < k ? "the mean of the averages of iterations " +
                                                 std::to_string(first) + ".." + std::to_string(k)
                                           : "the averages of iteration " + std::to_string(k);
@@ -493,7 +540,8 @@ void run_exploit(const ExploitArgs& args) {
   j["restarts"] = args.restarts;  // from scratch
   j["from_population"] = args.from_population;
   j["population_members"] = seeded;
-  j["weights"] = args.weights.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.weights);
+  j["weights"] = weights_file.empty() ? nlohmann::json(nullptr) : nlohmann::json(weights_file);
+  j["refined"] = refined ? nlohmann::json(args.refined) : nlohmann::json(nullptr);
   j["tail"] = args.tail;
   j["ego_weights"] = ego_weights;  // the mixtures the BRs answered, one weight per slot
   j["opp_weights"] = opp_weights;
@@ -512,7 +560,7 @@ void run_exploit(const ExploitArgs& args) {
   j["opponent_samples"] = br.opponent_samples;
   j["seed"] = args.seed;
   // the run's own estimate, of its own averages only
-  const bool logged = k < done && args.weights.empty() && first == k;
+  const bool logged = k < done && weights_file.empty() && first == k;
   j["logged_exploitability"] =
       logged ? nlohmann::json(state.history[static_cast<size_t>(k)].exploitability)
              : nlohmann::json(nullptr);
@@ -638,6 +686,252 @@ void run_meta_game(const MetaGameArgs& args) {
   }
 }
 
+// ---------------------------------------------------------------------------------
+// `stlgame refine`: a run's profile refined by simultaneous gradient play on its
+// components (trainers/profile_refinement.h), written to a folder of its own:
+//
+//   DIR/refine.json          the source (run, iteration, slots), settings, curves, results
+//   DIR/refine.csv           per epoch: the refined profile's value and gap among its components
+//   DIR/policies/*.pt        component c of each player: the refined policy of source slot
+//                            slots[c] (a member of zero weight there is copied unrefined);
+//                            with --objective exploitability, component |S| the exploiter
+//   DIR/weights.csv          the Nash equilibrium of the union game: the populations of the
+//                            iteration, slots 0..n-1, and the components, slots n..
+//   DIR/union_game.csv       that game (as `stlgame meta-game` writes a run's)
+//   DIR/held_weights.csv     the source weights held, on the components' slots
+//   DIR/exploit*.json        `stlgame exploit --refined DIR` results (its default --out)
+// The folder is written under a temporary name and renamed when complete.
+
+struct RefineArgs {
+  std::string run;
+  int iteration = -1;
+  std::string weights;              // a mixture file instead of the run's averages
+  std::string objective = "value";  // value | exploitability (trainers::RefineObjective)
+  int exploiter_steps = 5;          // exploitability: the exploiters' own steps per epoch
+  int epochs = 200;
+  double lr = 0;                    // 0: the run's
+  std::vector<double> temperature;  // empty: the run's training semantics
+  std::string out;
+};
+
+constexpr const char* kRefineFile = "refine.json";
+
+RefinedSource read_refined_source(const std::string& dir) {
+  const std::string path = dir + "/" + kRefineFile;
+  if (!path_exists(path))
+    throw UserError("--refined " + dir + ": no " + kRefineFile + " (not a refine folder)");
+  RefinedSource source;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(path));
+    source.iteration = j.at("iteration").get<int>();
+    source.population = j.at("population").get<size_t>();
+    source.components = j.at("components").get<size_t>();
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": " + e.what());
+  }
+  if (source.components == 0) throw UserError(path + ": no components");
+  return source;
+}
+
+void write_refine_curve(const std::string& path, const trainers::RefinedProfile& r) {
+  std::ostringstream out;
+  out << "epoch,value,gap,exploiters\n";  // exploiters: empty under --objective value
+  char row[96];
+  for (size_t e = 0; e < r.value.size(); ++e) {
+    std::snprintf(row, sizeof row, "%zu,%.9g,%.9g,", e, r.value[e], r.gap[e]);
+    out << row;
+    if (e < r.exploiters.size()) {
+      std::snprintf(row, sizeof row, "%.9g", r.exploiters[e]);
+      out << row;
+    }
+    out << "\n";
+  }
+  io::write_file_atomic(path, out.str());
+}
+
+void run_refine(const RefineArgs& args) {
+  const auto start = std::chrono::steady_clock::now();
+  const RunFolder run = RunFolder::open(args.run);
+  const FspConfig& config = run.config;
+  const int k = run.iteration(args.iteration);
+  if (args.epochs < 1) throw UserError("--epochs must be >= 1");
+  if (args.lr < 0 || !std::isfinite(args.lr)) throw UserError("--lr must be > 0");
+  if (!args.temperature.empty()) check_temperatures(args.temperature);
+  if (args.objective != "value" && args.objective != "exploitability") {
+    throw UserError("--objective must be value or exploitability, not '" + args.objective + "'");
+  }
+  const bool exploiters = args.objective == "exploitability";
+  if (args.exploiter_steps < 0) throw UserError("--exploiter-steps must be >= 0");
+  const std::string out = args.out.empty() ? args.run + "/refined_" + std::to_string(k) : args.out;
+  if (path_exists(out)) {
+    throw UserError("--out " + out +
+                    " exists; refine writes a new folder (remove it or choose "
+                    "another)");
+  }
+  const std::string partial = out + ".partial";
+  if (path_exists(partial)) {
+    throw UserError(partial + " exists (left by a stopped refine?); remove it first");
+  }
+  check_writable(out, "--out");  // its folder; the partial one is written beside it
+  const size_t n = run.population_size(k);
+  std::vector<double> ego_weights, opp_weights;
+  if (args.weights.empty()) {
+    ego_weights = run.average_weights(k, Role::kEgo);
+    opp_weights = run.average_weights(k, Role::kOpp);
+  } else {
+    std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights);
+    if (ego_weights.size() != n) {
+      throw UserError(args.weights + ": " + std::to_string(ego_weights.size()) +
+                      " slots, but the populations of iteration " + std::to_string(k) + " have " +
+                      std::to_string(n));
+    }
+  }
+  // The slots either player plays: each becomes one component a side, so that the two
+  // players' components share slots (a slot unplayed by one player is copied unrefined).
+  std::vector<size_t> slots;
+  for (size_t s = 0; s < n; ++s) {
+    if (ego_weights[s] > 0 || opp_weights[s] > 0) slots.push_back(s);
+  }
+
+  const std::unique_ptr<trainers::BestResponseOracle> oracle = make_oracle(config);
+  trainers::StlFspProblem problem(run.scenario, *oracle, fsp_options(config), "");
+  problem.load_populations_from(args.run + "/policies", n);
+  const trainers::GradientBrOptions br = gradient_options(config);
+  trainers::RefineOptions options;
+  options.epochs = args.epochs;
+  options.lr = args.lr > 0 ? args.lr : br.lr;
+  options.train_semantics =
+      args.temperature.empty() ? br.train_semantics : training_semantics("lse", args.temperature);
+  options.dtype = br.dtype;
+  options.objective =
+      exploiters ? trainers::RefineObjective::kExploitability : trainers::RefineObjective::kValue;
+  options.exploiter_steps = exploiters ? args.exploiter_steps : 0;
+  const policies::MixturePolicy ego = problem.mixture(Role::kEgo, ego_weights);
+  const policies::MixturePolicy opp = problem.mixture(Role::kOpp, opp_weights);
+  // The exploiters start where the check's seeded BRs do: from the population member that
+  // does best against the other's mixture.
+  const policies::LstmStack ego_seed =
+      problem.population(Role::kEgo)[problem.best_members(Role::kEgo, opp_weights, 1).front()];
+  const policies::LstmStack opp_seed =
+      problem.population(Role::kOpp)[problem.best_members(Role::kOpp, ego_weights, 1).front()];
+  std::fprintf(stderr,
+               "[refine] %s iteration %d: %lld ego x %lld opp components%s, %d epochs at lr "
+               "%g under %zu training semantics\n",
+               args.run.c_str(), k, static_cast<long long>(ego.stack.count()),
+               static_cast<long long>(opp.stack.count()),
+               exploiters ? " against an exploiter each" : "", options.epochs, options.lr,
+               options.train_semantics.size());
+  const bool live = ::isatty(STDERR_FILENO) != 0;
+  const trainers::RefinedProfile refined = trainers::refine_profile(
+      run.scenario, run.init, ego, opp, options,
+      [live, exploiters](const trainers::RefineProgress& p) {
+        if (live || p.epoch % 50 == 0 || p.epoch == p.epochs) {
+          char gains[64] = "";
+          if (exploiters)
+            std::snprintf(gains, sizeof gains, "  exploiters' gains %.4f", p.exploiters);
+          std::fprintf(stderr, "%s[refine] epoch %d/%d  value %.4f  gap among components %.4f%s%s",
+                       live ? "\r" : "", p.epoch, p.epochs, p.value, p.gap, gains,
+                       live ? "   " : "\n");
+        }
+      },
+      &ego_seed, &opp_seed);
+  if (live) std::fprintf(stderr, "\n");
+
+  // The components, one per slot a side, and the union game of populations and components.
+  const std::vector<int64_t> ego_played = trainers::played_members(ego_weights);
+  const std::vector<int64_t> opp_played = trainers::played_members(opp_weights);
+  auto components = [&](Role role) {
+    const auto& pop = problem.population(role);
+    const std::vector<int64_t>& played = role == Role::kEgo ? ego_played : opp_played;
+    const policies::LstmStack& stack = role == Role::kEgo ? refined.ego : refined.opp;
+    std::vector<policies::LstmStack> list;
+    for (const size_t s : slots) {
+      const auto it = std::find(played.begin(), played.end(), static_cast<int64_t>(s));
+      list.push_back(it == played.end() ? pop[s] : stack.slice(it - played.begin(), 1).clone());
+    }
+    if (exploiters)
+      list.push_back(role == Role::kEgo ? refined.ego_exploiter : refined.opp_exploiter);
+    return list;
+  };
+  const std::vector<policies::LstmStack> ego_parts = components(Role::kEgo);
+  const std::vector<policies::LstmStack> opp_parts = components(Role::kOpp);
+  std::vector<policies::LstmStack> ego_union = problem.population(Role::kEgo);
+  std::vector<policies::LstmStack> opp_union = problem.population(Role::kOpp);
+  ego_union.insert(ego_union.end(), ego_parts.begin(), ego_parts.end());
+  opp_union.insert(opp_union.end(), opp_parts.begin(), opp_parts.end());
+  const size_t total = ego_union.size();
+  std::fprintf(stderr, "[refine] the union game: %zu x %zu rollouts\n", total, total);
+  int64_t union_steps = 0;
+  const std::vector<double> a =
+      trainers::population_payoffs(run.scenario, run.init, ego_union, opp_union,
+                                   at::TensorOptions().dtype(br.dtype), &union_steps);
+  const trainers::ZeroSumSolution nash = trainers::restricted_nash(
+      a, total, total, config.nash_equilibria, k, config.nash_entropy_gap);
+  double ego_share = 0, opp_share = 0;
+  for (size_t s = n; s < total; ++s) {
+    ego_share += nash.row[s];
+    opp_share += nash.col[s];
+  }
+  std::vector<double> held_ego(total, 0.0), held_opp(total, 0.0);
+  for (size_t c = 0; c < slots.size(); ++c) {
+    held_ego[n + c] = ego_weights[slots[c]];
+    held_opp[n + c] = opp_weights[slots[c]];
+  }
+
+  make_dir(partial + "/policies");
+  for (size_t c = 0; c < ego_parts.size(); ++c) {
+    ego_parts[c].save(trainers::StlFspProblem::policy_path(partial + "/policies", Role::kEgo, c));
+    opp_parts[c].save(trainers::StlFspProblem::policy_path(partial + "/policies", Role::kOpp, c));
+  }
+  write_weights_csv(partial + "/weights.csv", nash.row, nash.col);
+  io::write_file_atomic(
+      partial + "/union_game.csv",
+      io::format_payoff_csv(
+          a, total, total,
+          br.dtype == at::kFloat ? io::PayoffPrecision::kFloat32 : io::PayoffPrecision::kFloat64));
+  write_weights_csv(partial + "/held_weights.csv", held_ego, held_opp);
+  write_refine_curve(partial + "/refine.csv", refined);
+  nlohmann::json j;
+  j["run"] = args.run;
+  j["iteration"] = k;
+  j["population"] = n;                 // the components are slots n.. of weights.csv
+  j["slots"] = slots;                  // component c refines source slot slots[c]
+  j["components"] = ego_parts.size();  // a side; with the exploiters one more than slots
+  j["objective"] = args.objective;
+  j["exploiter_steps"] = options.exploiter_steps;
+  j["weights"] = args.weights.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.weights);
+  j["epochs"] = options.epochs;
+  j["lr"] = options.lr;
+  nlohmann::json semantics = nlohmann::json::array();
+  for (const auto& sem : options.train_semantics) {
+    semantics.push_back(
+        {{"semantics", stl::to_string(sem.semantics)}, {"temperature", sem.temperature}});
+  }
+  j["train_semantics"] = semantics;
+  j["value"] = refined.value;  // per epoch, the components' profile (held weights)
+  j["gap"] = refined.gap;
+  j["exploiters"] = refined.exploiters;  // per epoch, their gains together
+  j["union_value"] = nash.value;
+  j["union_component_weight_ego"] = ego_share;
+  j["union_component_weight_opp"] = opp_share;
+  j["simulated_steps"] = refined.simulated_steps + union_steps;
+  j["wall_seconds"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  j["git"] = build_git_describe();
+  io::write_file_atomic(partial + "/" + kRefineFile, j.dump(1) + "\n");
+  if (std::rename(partial.c_str(), out.c_str()) != 0) {
+    throw UserError("cannot rename " + partial + " to " + out + ": " + std::strerror(errno));
+  }
+  std::printf(
+      "refined profile (held weights): value %.6f -> %.6f, gap among its components %.6f -> "
+      "%.6f\n"
+      "union game (%zu members a side): value %.6f, weight on the refined components ego %.3f, "
+      "opp %.3f\n"
+      "written: %s (stlgame exploit --run %s --iteration %d --refined %s checks weights.csv)\n",
+      refined.value.front(), refined.value.back(), refined.gap.front(), refined.gap.back(), total,
+      nash.value, ego_share, opp_share, out.c_str(), args.run.c_str(), k, out.c_str());
+}
+
 }  // namespace
 
 void register_exploit_command(CLI::App& app) {
@@ -677,10 +971,44 @@ void register_exploit_command(CLI::App& app) {
                   "iterations k-9..k) instead of the averages of iteration k alone")
       ->capture_default_str()
       ->excludes(weights);
+  cmd->add_option("--refined", args->refined,
+                  "check a `stlgame refine` folder's profile (its weights.csv, or --weights "
+                  "over the iteration's populations and its components) instead");
   cmd->add_option("--out", args->out,
                   "JSON result (default RUN/exploit_K.json; with --tail W, "
-                  "RUN/exploit_K_tailW.json)");
+                  "RUN/exploit_K_tailW.json; with --refined DIR, DIR/exploit.json)");
   cmd->callback([args]() { run_exploit(*args); });
+}
+
+void register_refine_command(CLI::App& app) {
+  auto args = std::make_shared<RefineArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "refine",
+      "refine a run's profile by simultaneous gradient play on its components, and solve the "
+      "game of the populations and the refined components (docs/fsp.md)");
+  cmd->add_option("--run", args->run, "run folder")->required();
+  cmd->add_option("--iteration", args->iteration,
+                  "the averages of iteration k (default: the final averages)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--weights", args->weights,
+                  "refine these mixtures of the iteration's populations instead: a CSV "
+                  "'slot,ego,opp' (stlgame meta-game --weights-out)");
+  cmd->add_option("--objective", args->objective,
+                  "value (each component plays the other's mixture) | exploitability (the "
+                  "components counter an exploiter each that trains beside them)")
+      ->capture_default_str();
+  cmd->add_option("--exploiter-steps", args->exploiter_steps,
+                  "with --objective exploitability: the exploiters' own Adam steps before each "
+                  "joint step")
+      ->capture_default_str();
+  cmd->add_option("--epochs", args->epochs, "simultaneous Adam steps")->capture_default_str();
+  cmd->add_option("--lr", args->lr, "Adam learning rate (default: the run's)");
+  cmd->add_option("--temperature", args->temperature,
+                  "train with LSE at these temperatures, the objective their mean (default: "
+                  "the run's training semantics)")
+      ->delimiter(',');
+  cmd->add_option("--out", args->out, "new folder (default RUN/refined_K)");
+  cmd->callback([args]() { run_refine(*args); });
 }
 
 void register_meta_game_command(CLI::App& app) {

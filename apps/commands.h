@@ -13,6 +13,7 @@ void register_stl_command(CLI::App& app);
 void register_fsp_command(CLI::App& app);
 void register_exploit_command(CLI::App& app);
 void register_meta_game_command(CLI::App& app);
+void register_refine_command(CLI::App& app);
 void register_export_command(CLI::App& app);
 void register_br_command(CLI::App& app);
 void register_eval_command(CLI::App& app);

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   stlgame::apps::register_fsp_command(app);
   stlgame::apps::register_exploit_command(app);
   stlgame::apps::register_meta_game_command(app);
+  stlgame::apps::register_refine_command(app);
   stlgame::apps::register_export_command(app);
   stlgame::apps::register_br_command(app);
   stlgame::apps::register_eval_command(app);

@@ -32,6 +32,11 @@ add_test(NAME meta_game
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/meta_game_test.sh $<TARGET_FILE:stlgame>
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
 
+# `stlgame refine` and `exploit --refined`: the refined folder and its union game.
+add_test(NAME refine
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refine_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml)
+
 # A killed FSP run, resumed, reaches the same exploitability curve as an uninterrupted one.
 add_test(NAME fsp_resume
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>

@@ -231,7 +231,24 @@ expect_error eval_mean_negative "'avg=-1': expected avg=I-J with two non-negativ
 expect_error eval_mean_order "'avg=2-1': I must be <= J in avg=I-J" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=2-1" --opp "$tmp/run1:avg"
 expect_error eval_mean_range "iteration 3 is out of range" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg=1-3" --opp "$tmp/run1:avg"
 [ -e "$tmp/x.pt" ] && { echo "FAIL: a refused export --weights or --tail wrote x.pt"; fail=1; }
-for c in export eval br meta-game; do
+# refine / exploit --refined: refused before any work, nothing written
+expect_error refine_objective "--objective must be value or exploitability, not 'both'" refine --run "$tmp/run1" --objective both --out "$tmp/ref_bad"
+expect_error refine_epochs "--epochs must be >= 1" refine --run "$tmp/run1" --epochs 0 --out "$tmp/ref_bad"
+expect_error refine_steps "--exploiter-steps must be >= 0" refine --run "$tmp/run1" --objective exploitability --exploiter-steps -1 --out "$tmp/ref_bad"
+expect_error refine_temperature "--temperature must be > 0" refine --run "$tmp/run1" --temperature 0 --out "$tmp/ref_bad"
+expect_error refine_out_exists "--out $tmp/run1 exists" refine --run "$tmp/run1" --out "$tmp/run1"
+expect_error refine_out_parent "cannot write into folder" refine --run "$tmp/run1" --out "$tmp/none/ref"
+expect_error refine_weights_count "2 slots, but the populations of iteration 2 have 3" refine --run "$tmp/run1" --weights "$tmp/w_count.csv" --out "$tmp/ref_bad"
+[ -e "$tmp/ref_bad" ] || [ -e "$tmp/ref_bad.partial" ] && { echo "FAIL: a refused refine wrote a folder"; fail=1; }
+"$bin" --threads 1 refine --run "$tmp/run1" --epochs 1 --out "$tmp/ref1" >/dev/null 2>&1 || { echo "FAIL: refine"; fail=1; }
+expect_error exploit_refined_missing "--refined $tmp: no refine.json (not a refine folder)" exploit --run "$tmp/run1" --refined "$tmp"
+expect_error exploit_refined_iteration "--iteration 1, but $tmp/ref1 refines iteration 2" exploit --run "$tmp/run1" --refined "$tmp/ref1" --iteration 1
+expect_error exploit_refined_tail "--tail and --refined exclude each other" exploit --run "$tmp/run1" --refined "$tmp/ref1" --tail 2
+expect_error exploit_refined_run "$tmp/ref1 refines iteration 2, but $tmp/run_temps has 1 finished iterations: another run?" exploit --run "$tmp/run_temps" --refined "$tmp/ref1"
+printf 'slot,ego,opp\n0,0.5,0.5\n1,0.5,0.5\n2,0,0\n' >"$tmp/w_good3.csv"
+expect_error exploit_refined_weights "3 slots, but the populations of iteration 2 and the refined components have" exploit --run "$tmp/run1" --refined "$tmp/ref1" --weights "$tmp/w_good3.csv"
+ls "$tmp/ref1"/exploit*.json >/dev/null 2>&1 && { echo "FAIL: a refused exploit --refined wrote a result"; fail=1; }
+for c in export eval br meta-game refine; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
 done
 exit $fail

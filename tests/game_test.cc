@@ -28,6 +28,7 @@
 #include "stlgame/threads.h"
 #include "tests/scenarios.h"
 #include "trainers/best_response.h"
+#include "trainers/profile_refinement.h"
 #include "trainers/rollout.h"
 #include "trainers/stl_fsp.h"
 
@@ -1045,6 +1046,68 @@ TEST(GradientBestResponse, NonFiniteRobustnessStopsTraining) {
     EXPECT_NE(std::string(e.what()).find("non-finite robustness at epoch 0"), std::string::npos)
         << e.what();
   }
+}
+
+// One refinement step is one Adam step of each player along its own objective: the ego's
+// components ascend J = sum_ij p_i q_j rho_lse(i, j) and the opponent's descend it. Adam's
+// first step moves every parameter by lr * g / (|g| + eps), g its gradient of J, computed
+// here by hand with each player's gradient flowing through the other's reaction. Epoch 0
+// reports the profile's exact expected hard robustness and its gap among the components,
+// epoch 1 those of the refined components.
+TEST(ProfileRefinement, OneStepAscendsForTheEgoAndDescendsForTheOpponent) {
+  const envs::Scenario s = pursuit_scenario();
+  const auto dbl = at::TensorOptions().dtype(at::kDouble);
+  policies::MixturePolicy ego = random_pair(11, 0.3), opp = random_pair(12, 0.6);
+  ego.stack = ego.stack.to(dbl);
+  opp.stack = opp.stack.to(dbl);
+  trainers::RefineOptions options;
+  options.epochs = 1;
+  options.lr = 1e-4;
+  options.dtype = at::kDouble;
+  options.train_semantics = {{stl::Semantics::kLse, 10.0}};
+  const trainers::RefinedProfile r = trainers::refine_profile(s, 1, ego, opp, options);
+
+  policies::LstmStack e = ego.stack.clone(), o = opp.stack.clone();
+  e.set_requires_grad(true);
+  o.set_requires_grad(true);
+  // one batch row per pair of components, in an order of its own: (0, 1), (0, 0), (1, 1), (1, 0)
+  const trainers::RolloutResult roll =
+      trainers::rollout(s, 1, 4, {&e, at::tensor({0, 0, 1, 1}, at::kLong)},
+                        {&o, at::tensor({1, 0, 1, 0}, at::kLong)}, options.train_semantics[0], dbl);
+  const at::Tensor w = at::tensor({0.3 * 0.4, 0.3 * 0.6, 0.7 * 0.4, 0.7 * 0.6}, dbl);
+  (roll.robustness.rho * w).sum().backward();
+  for (size_t i = 0; i < 4; ++i) {
+    const at::Tensor ge = e.parameters()[i].grad(), go = o.parameters()[i].grad();
+    ASSERT_GT(ge.abs().max().item<double>(), 1e-6) << "ego parameter " << i;
+    ASSERT_GT(go.abs().max().item<double>(), 1e-6) << "opp parameter " << i;
+    const at::Tensor ego_step = r.ego.parameters()[i] - ego.stack.parameters()[i];
+    const at::Tensor opp_step = r.opp.parameters()[i] - opp.stack.parameters()[i];
+    EXPECT_TRUE(at::allclose(ego_step, 1e-4 * ge / (ge.abs() + 1e-8), 0, 1e-9)) << i;
+    EXPECT_TRUE(at::allclose(opp_step, -1e-4 * go / (go.abs() + 1e-8), 0, 1e-9)) << i;
+  }
+
+  ASSERT_EQ(r.value.size(), 2u);
+  ASSERT_EQ(r.gap.size(), 2u);
+  EXPECT_NEAR(r.value[0], trainers::expected_robustness(s, 1, ego, opp, dbl), 1e-12);
+  const std::vector<double> a = trainers::pair_robustness(
+      s, 1, ego.stack, opp.stack, trainers::weighted_pairs({1, 1}, {1, 1}), dbl);  // row-major
+  const std::vector<double> p = ego.weights, q = opp.weights;
+  const double ego_best = std::max(a[0] * q[0] + a[1] * q[1], a[2] * q[0] + a[3] * q[1]);
+  const double opp_best = std::min(p[0] * a[0] + p[1] * a[2], p[0] * a[1] + p[1] * a[3]);
+  EXPECT_NEAR(r.gap[0], ego_best - opp_best, 1e-12);
+  EXPECT_GT(r.gap[0], 0) << a[0] << " " << a[1] << " " << a[2] << " " << a[3];
+  EXPECT_NEAR(r.value[1],
+              trainers::expected_robustness(s, 1, {r.ego, ego.weights}, {r.opp, opp.weights}, dbl),
+              1e-12);
+  EXPECT_EQ(r.simulated_steps, 2 * 4 * 49);  // two rollouts of 4 pairs, 49 joint steps
+}
+
+// Weights must be positive: a component of weight 0 has no gradient and no say in the
+// profile, and the caller leaves it out.
+TEST(ProfileRefinement, RefusesAComponentOfNoWeight) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  EXPECT_THROW(trainers::refine_profile(s, 1, random_pair(11, 1.0), random_pair(12, 0.5), {}),
+               std::logic_error);
 }
 
 }  // namespace

@@ -132,6 +132,19 @@ void StlFspProblem::load_populations_from(const std::string& dir, size_t count) 
   }
 }
 
+void StlFspProblem::append_members(const std::vector<policies::LstmStack>& ego,
+                                   const std::vector<policies::LstmStack>& opp,
+                                   const std::vector<std::string>& paths) {
+  STLGAME_CHECK(ego.size() == opp.size() && paths.size() == 2 * ego.size(),
+                "as many members for each population, a path each");
+  for (size_t i = 0; i < ego.size(); ++i) {
+    check_loaded_policy(ego[i], paths[2 * i]);
+    check_loaded_policy(opp[i], paths[2 * i + 1]);
+    ego_.push_back(ego[i]);
+    opp_.push_back(opp[i]);
+  }
+}
+
 // A checkpoint from elsewhere (another game, hidden size or a hand-made file) would fail
 // deep inside a rollout, or give NaN robustness; refuse it here, naming the file.
 void StlFspProblem::check_loaded_policy(const policies::LstmStack& stack,

@@ -75,6 +75,13 @@ class StlFspProblem final : public FspProblem {
   // Reloads the first `count` policies of each population from policy_dir (resume).
   void load_populations(size_t count) { load_populations_from(policy_dir_, count); }
   void load_populations_from(const std::string& dir, size_t count);
+  // Appends policies from elsewhere to the populations, as many to each (`stlgame
+  // refine`'s refined components, which `exploit --refined` checks), each checked as a
+  // loaded policy is (`paths` name them in errors). The restricted game is not grown over
+  // them: payoff_matrix() serves only populations grown by whole iterations.
+  void append_members(const std::vector<policies::LstmStack>& ego,
+                      const std::vector<policies::LstmStack>& opp,
+                      const std::vector<std::string>& paths);
   void set_progress(BrProgressCallback progress) { progress_ = std::move(progress); }
   // The mixture of `role`'s first weights.size() policies, zero-weight ones left out.
   policies::MixturePolicy mixture(Role role, const std::vector<double>& weights) const;
