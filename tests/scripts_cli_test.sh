@@ -142,6 +142,17 @@ if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" > "$tmp/out" 2
    ! grep -qF "| pair | E_0 | E at mid-run | E_last |" "$tmp/out"; then
   echo "FAIL exploitability_table_current_check:"; cat "$tmp/out"; fail=1
 fi
+# --check a path within each run folder: a refine folder's check (exploit --refined)
+mkdir -p "$tmp/stale/refined_2"
+echo '{"iteration": 2, "exploitability": 0.7, "gain_ego": 0.3, "gain_opp": 0.4, "refined": "x"}' \
+  > "$tmp/stale/refined_2/exploit.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check refined_2/exploit.json \
+     > "$tmp/out" 2>&1 || ! grep -qF "| 0.700 (0.300, 0.400) |" "$tmp/out"; then
+  echo "FAIL exploitability_table_check_within:"; cat "$tmp/out"; fail=1
+fi
+expect_error exploitability_table_check_refined_mix "checked different mixtures" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check refined_2/exploit.json \
+  --check exploit_final.json
 # --windows: the mean E per window (iterations 0-1 of a 2-iteration run: 1.0 and 0.5).
 if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 2 > "$tmp/out" 2>&1 ||
    ! grep -qF "| $tmp/stale | 0.750 |" "$tmp/out" || ! grep -qF "| mean | 0.750 |" "$tmp/out"; then
