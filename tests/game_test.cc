@@ -1110,5 +1110,62 @@ TEST(ProfileRefinement, RefusesAComponentOfNoWeight) {
                std::logic_error);
 }
 
+// Under the exploitability objective each side's components play the other's mixture and
+// the other's exploiter, and each exploiter plays the other's mixture: one joint step (no
+// exploiter steps of its own) moves all four sets of parameters by one Adam step along
+// their gradients of J = U(p, q) + U(x_ego, q) + U(p, x_opp) (lse), up for the ego's,
+// down for the opponent's. Epoch 0 reports the exploiters' gains against the profile.
+TEST(ProfileRefinement, ExploitersTrainBesideTheComponents) {
+  const envs::Scenario s = pursuit_scenario();
+  const auto dbl = at::TensorOptions().dtype(at::kDouble);
+  policies::MixturePolicy ego = random_pair(21, 0.4), opp = random_pair(22, 0.7);
+  ego.stack = ego.stack.to(dbl);
+  opp.stack = opp.stack.to(dbl);
+  const policies::MixturePolicy xe = random_pair(23, 0.5), xo = random_pair(24, 0.5);
+  const policies::LstmStack ego_x = xe.stack.slice(0, 1).to(dbl).clone();
+  const policies::LstmStack opp_x = xo.stack.slice(0, 1).to(dbl).clone();
+  trainers::RefineOptions options;
+  options.objective = trainers::RefineObjective::kExploitability;
+  options.epochs = 1;
+  options.lr = 1e-4;
+  options.dtype = at::kDouble;
+  options.train_semantics = {{stl::Semantics::kLse, 10.0}};
+  const trainers::RefinedProfile r =
+      trainers::refine_profile(s, 1, ego, opp, options, {}, &ego_x, &opp_x);
+
+  // by hand: ego stack [e0, e1, x_ego], opp stack [o0, o1, x_opp], one row per term
+  policies::LstmStack e = policies::LstmStack::concat({ego.stack, ego_x}).clone();
+  policies::LstmStack o = policies::LstmStack::concat({opp.stack, opp_x}).clone();
+  e.set_requires_grad(true);
+  o.set_requires_grad(true);
+  const std::vector<int64_t> er{0, 0, 1, 1, 2, 2, 0, 1}, orows{0, 1, 0, 1, 0, 1, 2, 2};
+  const std::vector<double> p = ego.weights, q = opp.weights;
+  const std::vector<double> w{p[0] * q[0], p[0] * q[1], p[1] * q[0], p[1] * q[1],
+                              q[0],        q[1],        p[0],        p[1]};
+  const trainers::RolloutResult roll = trainers::rollout(
+      s, 1, 8, {&e, at::tensor(at::ArrayRef<int64_t>(er), at::kLong)},
+      {&o, at::tensor(at::ArrayRef<int64_t>(orows), at::kLong)}, options.train_semantics[0], dbl);
+  (roll.robustness.rho * at::tensor(at::ArrayRef<double>(w), dbl)).sum().backward();
+  for (size_t i = 0; i < 4; ++i) {
+    const at::Tensor ge = e.parameters()[i].grad(), go = o.parameters()[i].grad();
+    const at::Tensor ego_after = at::cat({r.ego.parameters()[i], r.ego_exploiter.parameters()[i]});
+    const at::Tensor opp_after = at::cat({r.opp.parameters()[i], r.opp_exploiter.parameters()[i]});
+    const at::Tensor ego_before = at::cat({ego.stack.parameters()[i], ego_x.parameters()[i]});
+    const at::Tensor opp_before = at::cat({opp.stack.parameters()[i], opp_x.parameters()[i]});
+    ASSERT_GT(ge.narrow(0, 2, 1).abs().max().item<double>(), 1e-6) << "ego exploiter " << i;
+    ASSERT_GT(go.narrow(0, 2, 1).abs().max().item<double>(), 1e-6) << "opp exploiter " << i;
+    EXPECT_TRUE(at::allclose(ego_after - ego_before, 1e-4 * ge / (ge.abs() + 1e-8), 0, 1e-9)) << i;
+    EXPECT_TRUE(at::allclose(opp_after - opp_before, -1e-4 * go / (go.abs() + 1e-8), 0, 1e-9)) << i;
+  }
+  // epoch 0: U(x_ego, q) - U(p, q) + U(p, q) - U(p, x_opp)
+  ASSERT_EQ(r.exploiters.size(), 2u);
+  const double u_x_ego = trainers::expected_robustness(s, 1, {ego_x, {1.0}}, opp, dbl);
+  const double u_x_opp = trainers::expected_robustness(s, 1, ego, {opp_x, {1.0}}, dbl);
+  EXPECT_NEAR(r.exploiters[0], u_x_ego - u_x_opp, 1e-12);
+  EXPECT_NEAR(r.value[0], trainers::expected_robustness(s, 1, ego, opp, dbl), 1e-12);
+  // two rollouts of the 4 pairs and the 4 rows against the exploiters, 49 joint steps
+  EXPECT_EQ(r.simulated_steps, 2 * 8 * 49);
+}
+
 }  // namespace
 }  // namespace stlgame
