@@ -32,6 +32,7 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <tuple>
 #include <utility>
@@ -420,13 +421,62 @@ struct ExploitArgs {
   std::string out;
 };
 
-// What `exploit --refined DIR` reads of DIR/refine.json.
+// What `exploit --refined DIR` reads of DIR/refine.json (written by `stlgame refine`).
 struct RefinedSource {
   int iteration = 0;
   size_t population = 0;  // the components are the slots after it
   size_t components = 0;
+  std::optional<double> checksum;  // population_checksum, if the file has one
 };
-RefinedSource read_refined_source(const std::string& dir);
+
+constexpr const char* kRefineFile = "refine.json";
+
+RefinedSource read_refined_source(const std::string& dir) {
+  const std::string path = dir + "/" + kRefineFile;
+  if (!path_exists(path))
+    throw UserError("--refined " + dir + ": no " + kRefineFile + " (not a refine folder)");
+  RefinedSource source;
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(io::read_text_file(path));
+    source.iteration = j.at("iteration").get<int>();
+    source.population = j.at("population").get<size_t>();
+    source.components = j.at("components").get<size_t>();
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": " + e.what());
+  }
+  if (source.components == 0) throw UserError(path + ": no components");
+  if (j.contains("population_checksum")) source.checksum = j["population_checksum"].get<double>();
+  return source;
+}
+
+// The sum of every parameter of both populations, in slot order: what refine.json records
+// of the populations it refined, so that `exploit --refined` can tell another run's (or
+// another iteration's) populations of the same size from them, wherever the folders moved.
+double population_checksum(const trainers::StlFspProblem& problem) {
+  double sum = 0;
+  for (const Role role : {Role::kEgo, Role::kOpp}) {
+    for (const policies::LstmStack& member : problem.population(role)) {
+      for (const at::Tensor& t : member.parameters()) sum += t.sum().item<double>();
+    }
+  }
+  return sum;
+}
+
+// The two mixtures of a weights file over `slots` population slots (those of iteration k
+// and, for a refined profile, its components); UserError naming the file otherwise.
+std::pair<std::vector<double>, std::vector<double>> read_slot_weights(const std::string& path,
+                                                                      size_t slots, int k,
+                                                                      bool refined) {
+  auto weights = read_weights_csv(path);
+  if (weights.first.size() != slots) {
+    throw UserError(path + ": " + std::to_string(weights.first.size()) +
+                    " slots, but the populations of iteration " + std::to_string(k) +
+                    (refined ? " and the refined components" : "") + " have " +
+                    std::to_string(slots));
+  }
+  return weights;
+}
 
 void run_exploit(const ExploitArgs& args) {
   const std::string& dir = args.run;
@@ -478,13 +528,7 @@ void run_exploit(const ExploitArgs& args) {
     ego_weights = run.mean_average_weights(first, k, Role::kEgo);
     opp_weights = run.mean_average_weights(first, k, Role::kOpp);
   } else {
-    std::tie(ego_weights, opp_weights) = read_weights_csv(weights_file);
-    if (ego_weights.size() != slots) {
-      throw UserError(weights_file + ": " + std::to_string(ego_weights.size()) +
-                      " slots, but the populations of iteration " + std::to_string(k) +
-                      (refined ? " and the refined components" : "") + " have " +
-                      std::to_string(slots));
-    }
+    std::tie(ego_weights, opp_weights) = read_slot_weights(weights_file, slots, k, refined);
   }
 
   trainers::GradientBrOptions br = gradient_options(config);
@@ -506,14 +550,17 @@ void run_exploit(const ExploitArgs& args) {
   trainers::StlFspProblem problem(scenario, oracle, options, "");
   problem.load_populations_from(dir + "/policies", run.population_size(k));
   if (refined) {
+    if (source.checksum && *source.checksum != population_checksum(problem)) {
+      throw UserError(args.refined + " refines other populations than " + dir + "'s of iteration " +
+                      std::to_string(k) + " (their population_checksum differs): another run?");
+    }
     std::vector<policies::LstmStack> ego, opp;
     std::vector<std::string> paths;
-    const auto options = at::TensorOptions().dtype(br.dtype);
+    const auto topt = at::TensorOptions().dtype(br.dtype);
     for (size_t c = 0; c < source.components; ++c) {
       for (const Role role : {Role::kEgo, Role::kOpp}) {
         paths.push_back(trainers::StlFspProblem::policy_path(args.refined + "/policies", role, c));
-        (role == Role::kEgo ? ego : opp)
-            .push_back(policies::LstmStack::load(paths.back(), options));
+        (role == Role::kEgo ? ego : opp).push_back(policies::LstmStack::load(paths.back(), topt));
       }
     }
     problem.append_members(ego, opp, paths);
@@ -714,25 +761,6 @@ struct RefineArgs {
   std::string out;
 };
 
-constexpr const char* kRefineFile = "refine.json";
-
-RefinedSource read_refined_source(const std::string& dir) {
-  const std::string path = dir + "/" + kRefineFile;
-  if (!path_exists(path))
-    throw UserError("--refined " + dir + ": no " + kRefineFile + " (not a refine folder)");
-  RefinedSource source;
-  try {
-    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(path));
-    source.iteration = j.at("iteration").get<int>();
-    source.population = j.at("population").get<size_t>();
-    source.components = j.at("components").get<size_t>();
-  } catch (const nlohmann::json::exception& e) {
-    throw UserError(path + ": " + e.what());
-  }
-  if (source.components == 0) throw UserError(path + ": no components");
-  return source;
-}
-
 void write_refine_curve(const std::string& path, const trainers::RefinedProfile& r) {
   std::ostringstream out;
   out << "epoch,value,gap,exploiters\n";  // exploiters: empty under --objective value
@@ -755,7 +783,9 @@ void run_refine(const RefineArgs& args) {
   const FspConfig& config = run.config;
   const int k = run.iteration(args.iteration);
   if (args.epochs < 1) throw UserError("--epochs must be >= 1");
-  if (args.lr < 0 || !std::isfinite(args.lr)) throw UserError("--lr must be > 0");
+  if (args.lr < 0 || !std::isfinite(args.lr)) {
+    throw UserError("--lr must be > 0 (or 0: the run's)");
+  }
   if (!args.temperature.empty()) check_temperatures(args.temperature);
   if (args.objective != "value" && args.objective != "exploitability") {
     throw UserError("--objective must be value or exploitability, not '" + args.objective + "'");
@@ -779,12 +809,7 @@ void run_refine(const RefineArgs& args) {
     ego_weights = run.average_weights(k, Role::kEgo);
     opp_weights = run.average_weights(k, Role::kOpp);
   } else {
-    std::tie(ego_weights, opp_weights) = read_weights_csv(args.weights);
-    if (ego_weights.size() != n) {
-      throw UserError(args.weights + ": " + std::to_string(ego_weights.size()) +
-                      " slots, but the populations of iteration " + std::to_string(k) + " have " +
-                      std::to_string(n));
-    }
+    std::tie(ego_weights, opp_weights) = read_slot_weights(args.weights, n, k, false);
   }
   // The slots either player plays: each becomes one component a side, so that the two
   // players' components share slots (a slot unplayed by one player is copied unrefined).
@@ -810,10 +835,14 @@ void run_refine(const RefineArgs& args) {
   const policies::MixturePolicy opp = problem.mixture(Role::kOpp, opp_weights);
   // The exploiters start where the check's seeded BRs do: from the population member that
   // does best against the other's mixture.
-  const policies::LstmStack ego_seed =
-      problem.population(Role::kEgo)[problem.best_members(Role::kEgo, opp_weights, 1).front()];
-  const policies::LstmStack opp_seed =
-      problem.population(Role::kOpp)[problem.best_members(Role::kOpp, ego_weights, 1).front()];
+  policies::LstmStack ego_seed, opp_seed;
+  if (exploiters) {
+    ego_seed =
+        problem.population(Role::kEgo)[problem.best_members(Role::kEgo, opp_weights, 1).front()];
+    opp_seed =
+        problem.population(Role::kOpp)[problem.best_members(Role::kOpp, ego_weights, 1).front()];
+  }
+  const double checksum = population_checksum(problem);
   std::fprintf(stderr,
                "[refine] %s iteration %d: %lld ego x %lld opp components%s, %d epochs at lr "
                "%g under %zu training semantics\n",
@@ -834,7 +863,7 @@ void run_refine(const RefineArgs& args) {
                        live ? "   " : "\n");
         }
       },
-      &ego_seed, &opp_seed);
+      exploiters ? &ego_seed : nullptr, exploiters ? &opp_seed : nullptr);
   if (live) std::fprintf(stderr, "\n");
 
   // The components, one per slot a side, and the union game of populations and components.
@@ -914,7 +943,10 @@ void run_refine(const RefineArgs& args) {
   j["union_value"] = nash.value;
   j["union_component_weight_ego"] = ego_share;
   j["union_component_weight_opp"] = opp_share;
-  j["simulated_steps"] = refined.simulated_steps + union_steps;
+  j["objective_curve"] = refined.objective;  // per epoch, the J its joint step follows
+  // the refinement, the union game and the exploiters' seeding (best_members)
+  j["simulated_steps"] = refined.simulated_steps + union_steps + problem.simulated_steps();
+  j["population_checksum"] = checksum;
   j["wall_seconds"] =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   j["git"] = build_git_describe();

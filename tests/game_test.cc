@@ -1048,42 +1048,106 @@ TEST(GradientBestResponse, NonFiniteRobustnessStopsTraining) {
   }
 }
 
-// One refinement step is one Adam step of each player along its own objective: the ego's
-// components ascend J = sum_ij p_i q_j rho_lse(i, j) and the opponent's descend it. Adam's
-// first step moves every parameter by lr * g / (|g| + eps), g its gradient of J, computed
-// here by hand with each player's gradient flowing through the other's reaction. Epoch 0
-// reports the profile's exact expected hard robustness and its gap among the components,
-// epoch 1 those of the refined components.
-TEST(ProfileRefinement, OneStepAscendsForTheEgoAndDescendsForTheOpponent) {
-  const envs::Scenario s = pursuit_scenario();
-  const auto dbl = at::TensorOptions().dtype(at::kDouble);
-  policies::MixturePolicy ego = random_pair(11, 0.3), opp = random_pair(12, 0.6);
-  ego.stack = ego.stack.to(dbl);
-  opp.stack = opp.stack.to(dbl);
+// Refinement fixtures: random float64 policies, the options of one epoch, and the
+// objective J = sum_r w_r rho(r) (the mean over `semantics`) of rows (ego[er_r],
+// opp[or_r]) with its gradients, by hand.
+policies::MixturePolicy double_pair(uint64_t seed, double first_weight) {
+  policies::MixturePolicy m = random_pair(seed, first_weight);
+  m.stack = m.stack.to(at::kDouble);
+  return m;
+}
+policies::LstmStack double_policy(uint64_t seed) {
+  return random_pair(seed, 0.5).stack.slice(0, 1).to(at::kDouble).clone();
+}
+trainers::RefineOptions one_refine_epoch(trainers::RefineObjective objective) {
   trainers::RefineOptions options;
+  options.objective = objective;
   options.epochs = 1;
   options.lr = 1e-4;
   options.dtype = at::kDouble;
   options.train_semantics = {{stl::Semantics::kLse, 10.0}};
-  const trainers::RefinedProfile r = trainers::refine_profile(s, 1, ego, opp, options);
-
-  policies::LstmStack e = ego.stack.clone(), o = opp.stack.clone();
+  return options;
+}
+struct HandObjective {
+  double value = 0;
+  std::vector<at::Tensor> ego_grads, opp_grads;  // one per parameter tensor of each stack
+};
+HandObjective hand_objective(const envs::Scenario& s, const policies::LstmStack& ego,
+                             const policies::LstmStack& opp, const std::vector<int64_t>& er,
+                             const std::vector<int64_t>& orows, const std::vector<double>& w,
+                             const std::vector<stl::RobustnessOptions>& semantics) {
+  const auto dbl = at::TensorOptions().dtype(at::kDouble);
+  policies::LstmStack e = ego.clone(), o = opp.clone();
   e.set_requires_grad(true);
   o.set_requires_grad(true);
-  // one batch row per pair of components, in an order of its own: (0, 1), (0, 0), (1, 1), (1, 0)
-  const trainers::RolloutResult roll =
-      trainers::rollout(s, 1, 4, {&e, at::tensor({0, 0, 1, 1}, at::kLong)},
-                        {&o, at::tensor({1, 0, 1, 0}, at::kLong)}, options.train_semantics[0], dbl);
-  const at::Tensor w = at::tensor({0.3 * 0.4, 0.3 * 0.6, 0.7 * 0.4, 0.7 * 0.6}, dbl);
-  (roll.robustness.rho * w).sum().backward();
+  const trainers::RolloutResult roll = trainers::rollout(
+      s, 1, static_cast<int64_t>(er.size()), {&e, at::tensor(at::ArrayRef<int64_t>(er), at::kLong)},
+      {&o, at::tensor(at::ArrayRef<int64_t>(orows), at::kLong)}, {stl::Semantics::kHard, 1.0}, dbl);
+  at::Tensor j = at::zeros({}, dbl);
+  for (const auto& sem : semantics) {
+    j = j + (trainers::spec_robustness(s, roll, sem).rho * at::tensor(at::ArrayRef<double>(w), dbl))
+                    .sum() /
+                static_cast<double>(semantics.size());
+  }
+  j.backward();
+  HandObjective out{j.item<double>(), {}, {}};
   for (size_t i = 0; i < 4; ++i) {
-    const at::Tensor ge = e.parameters()[i].grad(), go = o.parameters()[i].grad();
+    out.ego_grads.push_back(e.parameters()[i].grad());
+    out.opp_grads.push_back(o.parameters()[i].grad());
+  }
+  return out;
+}
+// The exploitability objective by hand for two components a side: ego stack [e0, e1,
+// x_ego], opp stack [o0, o1, x_opp], rows every pair of components, then the ego exploiter
+// against each opp component and each ego component against the opp exploiter.
+HandObjective hand_exploitability_objective(const envs::Scenario& s,
+                                            const policies::MixturePolicy& ego,
+                                            const policies::LstmStack& ego_x,
+                                            const policies::MixturePolicy& opp,
+                                            const policies::LstmStack& opp_x,
+                                            const std::vector<stl::RobustnessOptions>& semantics) {
+  const std::vector<double>& p = ego.weights;
+  const std::vector<double>& q = opp.weights;
+  return hand_objective(
+      s, policies::LstmStack::concat({ego.stack, ego_x}),
+      policies::LstmStack::concat({opp.stack, opp_x}), {0, 0, 1, 1, 2, 2, 0, 1},
+      {0, 1, 0, 1, 0, 1, 2, 2},
+      {p[0] * q[0], p[0] * q[1], p[1] * q[0], p[1] * q[1], q[0], q[1], p[0], p[1]}, semantics);
+}
+// Adam's first step from zero moments: lr g / (|g| + eps).
+at::Tensor adam_first_step(const at::Tensor& g) { return 1e-4 * g / (g.abs() + 1e-8); }
+
+// One refinement step is one Adam step of each player along its own objective: the ego's
+// components ascend J = sum_ij p_i q_j rho(i, j), the mean over two LSE temperatures, and
+// the opponent's descend it. Each parameter moves by Adam's first step along its gradient
+// of J, computed here by hand with each player's gradient flowing through the other's
+// reaction (which fixes the signs), and J is the hand value (which fixes its scale and
+// weights). Epoch 0 reports the profile's exact expected hard robustness and its gap
+// among the components, epoch 1 those of the refined components.
+TEST(ProfileRefinement, OneStepAscendsForTheEgoAndDescendsForTheOpponent) {
+  const envs::Scenario s = pursuit_scenario();
+  const auto dbl = at::TensorOptions().dtype(at::kDouble);
+  const policies::MixturePolicy ego = double_pair(11, 0.3), opp = double_pair(12, 0.6);
+  trainers::RefineOptions options = one_refine_epoch(trainers::RefineObjective::kValue);
+  options.train_semantics = {{stl::Semantics::kLse, 10.0}, {stl::Semantics::kLse, 100.0}};
+  const trainers::RefinedProfile r = trainers::refine_profile(s, 1, ego, opp, options);
+
+  // one batch row per pair of components, in an order of its own: (0, 1), (0, 0), (1, 1), (1, 0)
+  const HandObjective j =
+      hand_objective(s, ego.stack, opp.stack, {0, 0, 1, 1}, {1, 0, 1, 0},
+                     {0.3 * 0.4, 0.3 * 0.6, 0.7 * 0.4, 0.7 * 0.6}, options.train_semantics);
+  ASSERT_EQ(r.objective.size(), 2u);
+  EXPECT_NEAR(r.objective[0], j.value, 1e-12);
+  for (size_t i = 0; i < 4; ++i) {
+    const at::Tensor &ge = j.ego_grads[i], &go = j.opp_grads[i];
     ASSERT_GT(ge.abs().max().item<double>(), 1e-6) << "ego parameter " << i;
     ASSERT_GT(go.abs().max().item<double>(), 1e-6) << "opp parameter " << i;
-    const at::Tensor ego_step = r.ego.parameters()[i] - ego.stack.parameters()[i];
-    const at::Tensor opp_step = r.opp.parameters()[i] - opp.stack.parameters()[i];
-    EXPECT_TRUE(at::allclose(ego_step, 1e-4 * ge / (ge.abs() + 1e-8), 0, 1e-9)) << i;
-    EXPECT_TRUE(at::allclose(opp_step, -1e-4 * go / (go.abs() + 1e-8), 0, 1e-9)) << i;
+    EXPECT_TRUE(at::allclose(r.ego.parameters()[i] - ego.stack.parameters()[i], adam_first_step(ge),
+                             0, 1e-9))
+        << i;
+    EXPECT_TRUE(at::allclose(r.opp.parameters()[i] - opp.stack.parameters()[i],
+                             -adam_first_step(go), 0, 1e-9))
+        << i;
   }
 
   ASSERT_EQ(r.value.size(), 2u);
@@ -1112,50 +1176,32 @@ TEST(ProfileRefinement, RefusesAComponentOfNoWeight) {
 
 // Under the exploitability objective each side's components play the other's mixture and
 // the other's exploiter, and each exploiter plays the other's mixture: one joint step (no
-// exploiter steps of its own) moves all four sets of parameters by one Adam step along
+// exploiter steps of its own) moves all four sets of parameters by Adam's first step along
 // their gradients of J = U(p, q) + U(x_ego, q) + U(p, x_opp) (lse), up for the ego's,
 // down for the opponent's. Epoch 0 reports the exploiters' gains against the profile.
 TEST(ProfileRefinement, ExploitersTrainBesideTheComponents) {
   const envs::Scenario s = pursuit_scenario();
   const auto dbl = at::TensorOptions().dtype(at::kDouble);
-  policies::MixturePolicy ego = random_pair(21, 0.4), opp = random_pair(22, 0.7);
-  ego.stack = ego.stack.to(dbl);
-  opp.stack = opp.stack.to(dbl);
-  const policies::MixturePolicy xe = random_pair(23, 0.5), xo = random_pair(24, 0.5);
-  const policies::LstmStack ego_x = xe.stack.slice(0, 1).to(dbl).clone();
-  const policies::LstmStack opp_x = xo.stack.slice(0, 1).to(dbl).clone();
-  trainers::RefineOptions options;
-  options.objective = trainers::RefineObjective::kExploitability;
-  options.epochs = 1;
-  options.lr = 1e-4;
-  options.dtype = at::kDouble;
-  options.train_semantics = {{stl::Semantics::kLse, 10.0}};
+  const policies::MixturePolicy ego = double_pair(21, 0.4), opp = double_pair(22, 0.7);
+  const policies::LstmStack ego_x = double_policy(23), opp_x = double_policy(24);
+  const trainers::RefineOptions options =
+      one_refine_epoch(trainers::RefineObjective::kExploitability);
   const trainers::RefinedProfile r =
       trainers::refine_profile(s, 1, ego, opp, options, {}, &ego_x, &opp_x);
 
-  // by hand: ego stack [e0, e1, x_ego], opp stack [o0, o1, x_opp], one row per term
-  policies::LstmStack e = policies::LstmStack::concat({ego.stack, ego_x}).clone();
-  policies::LstmStack o = policies::LstmStack::concat({opp.stack, opp_x}).clone();
-  e.set_requires_grad(true);
-  o.set_requires_grad(true);
-  const std::vector<int64_t> er{0, 0, 1, 1, 2, 2, 0, 1}, orows{0, 1, 0, 1, 0, 1, 2, 2};
-  const std::vector<double> p = ego.weights, q = opp.weights;
-  const std::vector<double> w{p[0] * q[0], p[0] * q[1], p[1] * q[0], p[1] * q[1],
-                              q[0],        q[1],        p[0],        p[1]};
-  const trainers::RolloutResult roll = trainers::rollout(
-      s, 1, 8, {&e, at::tensor(at::ArrayRef<int64_t>(er), at::kLong)},
-      {&o, at::tensor(at::ArrayRef<int64_t>(orows), at::kLong)}, options.train_semantics[0], dbl);
-  (roll.robustness.rho * at::tensor(at::ArrayRef<double>(w), dbl)).sum().backward();
+  const HandObjective j =
+      hand_exploitability_objective(s, ego, ego_x, opp, opp_x, options.train_semantics);
+  EXPECT_NEAR(r.objective[0], j.value, 1e-12);
   for (size_t i = 0; i < 4; ++i) {
-    const at::Tensor ge = e.parameters()[i].grad(), go = o.parameters()[i].grad();
+    const at::Tensor &ge = j.ego_grads[i], &go = j.opp_grads[i];
     const at::Tensor ego_after = at::cat({r.ego.parameters()[i], r.ego_exploiter.parameters()[i]});
     const at::Tensor opp_after = at::cat({r.opp.parameters()[i], r.opp_exploiter.parameters()[i]});
     const at::Tensor ego_before = at::cat({ego.stack.parameters()[i], ego_x.parameters()[i]});
     const at::Tensor opp_before = at::cat({opp.stack.parameters()[i], opp_x.parameters()[i]});
     ASSERT_GT(ge.narrow(0, 2, 1).abs().max().item<double>(), 1e-6) << "ego exploiter " << i;
     ASSERT_GT(go.narrow(0, 2, 1).abs().max().item<double>(), 1e-6) << "opp exploiter " << i;
-    EXPECT_TRUE(at::allclose(ego_after - ego_before, 1e-4 * ge / (ge.abs() + 1e-8), 0, 1e-9)) << i;
-    EXPECT_TRUE(at::allclose(opp_after - opp_before, -1e-4 * go / (go.abs() + 1e-8), 0, 1e-9)) << i;
+    EXPECT_TRUE(at::allclose(ego_after - ego_before, adam_first_step(ge), 0, 1e-9)) << i;
+    EXPECT_TRUE(at::allclose(opp_after - opp_before, -adam_first_step(go), 0, 1e-9)) << i;
   }
   // epoch 0: U(x_ego, q) - U(p, q) + U(p, q) - U(p, x_opp)
   ASSERT_EQ(r.exploiters.size(), 2u);
@@ -1165,6 +1211,60 @@ TEST(ProfileRefinement, ExploitersTrainBesideTheComponents) {
   EXPECT_NEAR(r.value[0], trainers::expected_robustness(s, 1, ego, opp, dbl), 1e-12);
   // two rollouts of the 4 pairs and the 4 rows against the exploiters, 49 joint steps
   EXPECT_EQ(r.simulated_steps, 2 * 8 * 49);
+}
+
+// With --exploiter-steps 1 an epoch first takes one Adam step of the exploiters alone,
+// along their gradients of U(x_ego, q) + U(p, x_opp) (the components stay put), then the
+// joint step at the moved exploiters: the components take their first Adam step there, the
+// exploiters their second (m = b1 (1 - b1) g1 + (1 - b1) g2, v likewise, bias-corrected).
+TEST(ProfileRefinement, ExploitersTakeTheirOwnStepsFirst) {
+  const envs::Scenario s = pursuit_scenario();
+  const policies::MixturePolicy ego = double_pair(31, 0.4), opp = double_pair(32, 0.7);
+  const policies::LstmStack ego_x = double_policy(33), opp_x = double_policy(34);
+  trainers::RefineOptions options = one_refine_epoch(trainers::RefineObjective::kExploitability);
+  options.exploiter_steps = 1;
+  const trainers::RefinedProfile r =
+      trainers::refine_profile(s, 1, ego, opp, options, {}, &ego_x, &opp_x);
+
+  const std::vector<double> p = ego.weights, q = opp.weights;
+  // the exploiters' own step: rows (x_ego, o_0), (x_ego, o_1), (e_0, x_opp), (e_1, x_opp)
+  const HandObjective j1 =
+      hand_objective(s, policies::LstmStack::concat({ego.stack, ego_x}),
+                     policies::LstmStack::concat({opp.stack, opp_x}), {2, 2, 0, 1}, {0, 1, 2, 2},
+                     {q[0], q[1], p[0], p[1]}, options.train_semantics);
+  policies::LstmStack xe1 = ego_x.clone(), xo1 = opp_x.clone();
+  for (size_t i = 0; i < 4; ++i) {
+    xe1.parameters()[i].add_(adam_first_step(j1.ego_grads[i].narrow(0, 2, 1)));
+    xo1.parameters()[i].sub_(adam_first_step(j1.opp_grads[i].narrow(0, 2, 1)));
+  }
+  // the joint step at (components, moved exploiters): every pair, then the exploiter rows
+  const HandObjective j2 =
+      hand_exploitability_objective(s, ego, xe1, opp, xo1, options.train_semantics);
+  EXPECT_NEAR(r.objective[0], j2.value, 1e-12);
+  const double lr = 1e-4, b1 = 0.9, b2 = 0.999, eps = 1e-8;
+  auto second_step = [&](const at::Tensor& g1, const at::Tensor& g2) {
+    const at::Tensor m = (b1 * (1 - b1) * g1 + (1 - b1) * g2) / (1 - b1 * b1);
+    const at::Tensor v = (b2 * (1 - b2) * g1 * g1 + (1 - b2) * g2 * g2) / (1 - b2 * b2);
+    return lr * m / (v.sqrt() + eps);
+  };
+  for (size_t i = 0; i < 4; ++i) {
+    const at::Tensor g1e = j1.ego_grads[i].narrow(0, 2, 1), g1o = j1.opp_grads[i].narrow(0, 2, 1);
+    const at::Tensor g2e = j2.ego_grads[i].narrow(0, 2, 1), g2o = j2.opp_grads[i].narrow(0, 2, 1);
+    EXPECT_TRUE(at::allclose(r.ego.parameters()[i] - ego.stack.parameters()[i],
+                             adam_first_step(j2.ego_grads[i].narrow(0, 0, 2)), 0, 1e-9))
+        << i;
+    EXPECT_TRUE(at::allclose(r.opp.parameters()[i] - opp.stack.parameters()[i],
+                             -adam_first_step(j2.opp_grads[i].narrow(0, 0, 2)), 0, 1e-9))
+        << i;
+    EXPECT_TRUE(at::allclose(r.ego_exploiter.parameters()[i] - ego_x.parameters()[i],
+                             adam_first_step(g1e) + second_step(g1e, g2e), 0, 1e-9))
+        << i;
+    EXPECT_TRUE(at::allclose(r.opp_exploiter.parameters()[i] - opp_x.parameters()[i],
+                             -adam_first_step(g1o) - second_step(g1o, g2o), 0, 1e-9))
+        << i;
+  }
+  // one rollout of the 4 exploiter rows (epoch 0 only), and per epoch one of all 8 rows
+  EXPECT_EQ(r.simulated_steps, (4 + 8 + 8) * 49);
 }
 
 }  // namespace

@@ -5,8 +5,10 @@
 # weight is its source member unrefined and a played one is moved, held_weights.csv puts
 # the source weights on the components' slots, weights.csv is an equilibrium of
 # union_game.csv, whose populations' block is meta-game's game, and `exploit --refined`
-# checks it over the populations and the components. Under --objective exploitability the
-# exploiters are one more component a side. A refused refine writes nothing.
+# checks it over the populations and the components (and refuses a folder whose
+# population_checksum is not the run's). Under --objective exploitability the exploiters
+# are one more component a side, which exploit --refined loads. A refused refine writes
+# nothing.
 # Usage: refine_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -23,6 +25,8 @@ trap 'rm -rf "$tmp"' EXIT
   { cat "$tmp/refx.log"; exit 1; }
 "$bin" --threads 1 exploit --run "$tmp/run" --refined "$tmp/ref" --epochs 3 --restarts 1 \
   >"$tmp/exploit.txt" 2>"$tmp/exploit.log" || { cat "$tmp/exploit.log"; exit 1; }
+"$bin" --threads 1 exploit --run "$tmp/run" --refined "$tmp/refx" --epochs 1 --restarts 1 \
+  >/dev/null 2>"$tmp/exploitx.log" || { cat "$tmp/exploitx.log"; exit 1; }
 "$bin" --threads 1 meta-game --run "$tmp/run" --iteration 2 --out "$tmp/meta2.csv" >/dev/null 2>&1 ||
   { echo "FAIL meta-game"; exit 1; }
 fail=0
@@ -34,6 +38,14 @@ before=$(cat "$tmp/ref/refine.json")
   { echo "FAIL refine into an existing folder succeeded"; fail=1; }
 grep -q "exists" "$tmp/again.log" || { echo "FAIL refine into an existing folder: $(cat "$tmp/again.log")"; fail=1; }
 [ "$before" = "$(cat "$tmp/ref/refine.json")" ] || { echo "FAIL a refused refine changed the folder"; fail=1; }
+# a refine folder of other populations of the same size (here: its checksum altered) is refused
+cp -r "$tmp/ref" "$tmp/ref_other"
+/usr/bin/python3 -c 'import json,sys; p=sys.argv[1]; j=json.load(open(p)); j["population_checksum"] += 1; json.dump(j, open(p, "w"))' \
+  "$tmp/ref_other/refine.json"
+"$bin" --threads 1 exploit --run "$tmp/run" --refined "$tmp/ref_other" --epochs 1 --restarts 1 \
+  >/dev/null 2>"$tmp/other.log" && { echo "FAIL exploit --refined of other populations succeeded"; fail=1; }
+grep -q "population_checksum differs" "$tmp/other.log" ||
+  { echo "FAIL exploit --refined of other populations: $(cat "$tmp/other.log")"; fail=1; }
 /usr/bin/python3 - "$tmp" <<'PY' || fail=1
 import csv, json, sys
 tmp = sys.argv[1]
@@ -85,18 +97,24 @@ if ex["logged_exploitability"] is not None or ex["iteration"] != 2:
     print(f"FAIL exploit --refined: logged {ex['logged_exploitability']}, iteration {ex['iteration']}"); ok = False
 if abs(ex["average_value"] - ref["union_value"]) > 1e-5:
     print(f"FAIL exploit --refined: U(avg, avg) {ex['average_value']}, the union game's value {ref['union_value']}"); ok = False
-# components: one of zero ego weight is its source member, a played one has moved
+exx = json.load(open(f"{tmp}/refx/exploit.json"))
+if len(exx["ego_weights"]) != n + len(slots) + 1:
+    print(f"FAIL exploit --refined with exploiters: {len(exx['ego_weights'])} slots, want {n + len(slots) + 1}"); ok = False
+# components: each of zero weight for its role is its source member, each played one has moved
 import torch
-played = [c for c, s in enumerate(slots) if ego_avg[s] > 0]
-unplayed = [c for c, s in enumerate(slots) if ego_avg[s] == 0]
 def tensors(path):  # a checkpoint's four parameter tensors, w, b, head_w, head_b
     return [p for _, p in sorted(torch.jit.load(path).named_parameters())]
-for c in played[:1] + unplayed[:1]:
-    a = tensors(f"{tmp}/ref/policies/ego_{c:03d}.pt")
-    b = tensors(f"{tmp}/run/policies/ego_{slots[c]:03d}.pt")
-    same = all(torch.equal(x, y) for x, y in zip(a, b)) and len(a) == len(b) == 4
-    if same != (c in unplayed):
-        print(f"FAIL component {c} (slot {slots[c]}, ego weight {ego_avg[slots[c]]}): {'unchanged' if same else 'moved'}"); ok = False
+unplayed_seen = 0
+for role, avg in (("ego", ego_avg), ("opp", opp_avg)):
+    for c, s in enumerate(slots):
+        a = tensors(f"{tmp}/ref/policies/{role}_{c:03d}.pt")
+        b = tensors(f"{tmp}/run/policies/{role}_{s:03d}.pt")
+        same = len(a) == len(b) == 4 and all(torch.equal(x, y) for x, y in zip(a, b))
+        unplayed_seen += avg[s] == 0
+        if same != (avg[s] == 0):
+            print(f"FAIL {role} component {c} (slot {s}, weight {avg[s]}): {'unchanged' if same else 'moved'}"); ok = False
+if unplayed_seen == 0:
+    print(f"FAIL the test run's averages play the same slots: no unplayed component to check ({ego_avg}, {opp_avg})"); ok = False
 sys.exit(0 if ok else 1)
 PY
 [ $fail -eq 0 ] && echo "ok refine"

@@ -108,13 +108,13 @@ RefinedProfile refine_profile(const envs::Scenario& scenario, int64_t init,
   }
   const at::Tensor p = at::tensor(at::ArrayRef<double>(ego.weights), at::kDouble);
   const at::Tensor q = at::tensor(at::ArrayRef<double>(opp.weights), at::kDouble);
-  const at::Tensor pair_weight = at::outer(p, q).reshape({pairs});
-  const at::Tensor x_weight = at::cat({q, p});
+  const at::Tensor pair_weight = at::outer(p, q).reshape({pairs}).to(topt);
+  const at::Tensor x_weight = at::cat({q, p}).to(topt);
   if (exploiters) {
     ego_rows.insert(ego_rows.end(), x_ego_rows.begin(), x_ego_rows.end());
     opp_rows.insert(opp_rows.end(), x_opp_rows.begin(), x_opp_rows.end());
   }
-  const at::Tensor weight = (exploiters ? at::cat({pair_weight, x_weight}) : pair_weight).to(topt);
+  const at::Tensor weight = exploiters ? at::cat({pair_weight, x_weight}) : pair_weight;
   const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
   const double per_semantics = 1.0 / static_cast<double>(options.train_semantics.size());
 
@@ -161,12 +161,11 @@ RefinedProfile refine_profile(const envs::Scenario& scenario, int64_t init,
     }
   };
 
-  const at::Tensor x_weight_t = x_weight.to(topt);
   for (int epoch = 0;; ++epoch) {
     const bool last = epoch == options.epochs;
     // kExploitability: the exploiters first take their own steps against the components.
     for (int s = 0; exploiters && !last && s < options.exploiter_steps; ++s) {
-      const at::Tensor objective = play(x_ego_rows, x_opp_rows, x_weight_t, epoch).second;
+      const at::Tensor objective = play(x_ego_rows, x_opp_rows, x_weight, epoch).second;
       backward(objective, epoch);
       ego_x_adam->step();
       opp_x_adam->step();
@@ -178,6 +177,7 @@ RefinedProfile refine_profile(const envs::Scenario& scenario, int64_t init,
     const at::Tensor a = rho.narrow(0, 0, pairs).view({ke, ko});
     const double value = (a * at::outer(p, q)).sum().item<double>();
     if (!std::isfinite(value)) diverged("robustness", epoch);
+    out.objective.push_back(objective.item<double>());
     out.value.push_back(value);
     out.gap.push_back(at::mv(a, q).max().item<double>() - at::mv(a.t(), p).min().item<double>());
     if (exploiters) {

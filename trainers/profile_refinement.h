@@ -64,8 +64,14 @@ struct RefinedProfile {
   // the best single component of each side gains against the other's mixture, together:
   // max_i (A q)_i - min_j (p^T A)_j >= 0, with A the components' hard payoff matrix.
   std::vector<double> value, gap;
+  // Per epoch, the training objective J that epoch's joint step follows (the last epoch
+  // takes none): under kValue sum_ij p_i q_j rho(i, j), under kExploitability that plus
+  // U(ego exploiter, q) + U(p, opp exploiter), each the mean over the training semantics.
+  std::vector<double> objective;
   // kExploitability: the exploiters after the last step, and per epoch their gains
-  // together, U(ego exploiter, q) - U(p, opp exploiter) (hard robustness).
+  // together, U(ego exploiter, q) - U(p, opp exploiter) (hard robustness), measured after
+  // the exploiters' own steps of the epoch, before its joint step; the last epoch takes no
+  // steps, so its gains are those against the components' last joint step.
   policies::LstmStack ego_exploiter, opp_exploiter;
   std::vector<double> exploiters;
   int64_t simulated_steps = 0;
