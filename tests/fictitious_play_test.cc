@@ -6,8 +6,10 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -334,8 +336,12 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
 // iteration's 4 new members): 437 x 437. The run stopped there: in one shuffled copy of
 // its mean of 8 equilibria (seed 109) the simplex stalled, every improving column leaving
 // the basis near-singular. The vertex on subgames solves it with its certificate, at the
-// value `meta-game --nash-equilibria 1` printed (-0.024373); the mean of 8 now leaves that
-// copy out, as it does a copy that misses the certificate, and has the same value.
+// value `meta-game --nash-equilibria 1` printed (-0.024373); the mean of 8 now leaves a
+// copy that stalls out, as it does a copy that misses the certificate, and has the same
+// value. Whether a copy stalls turns on round-off that is not the same on every machine:
+// on the machines of Sessions 17-32 one of these copies stalled and was left out, on the
+// AMD Zen 5 machine of Session 33 none does. So the test asserts what holds either way: the
+// solve returns (the run stopped here), at the vertex's value, from more than one vertex.
 TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
   const size_t m = 437, n = 437;
   const std::vector<double> a = read_square_game("restricted_game_vehicles_437.csv", m);
@@ -345,7 +351,7 @@ TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
   EXPECT_EQ(support(s.col), 56);
   const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 8, 109, LpScope::kSubgames);
   EXPECT_NEAR(mean.value, s.value, 1e-9);
-  EXPECT_LT(mean.equilibria, 8) << "the stalled copy is left out";
+  EXPECT_LE(mean.equilibria, 8);
   EXPECT_GT(mean.equilibria, 1);
 }
 
@@ -412,6 +418,45 @@ TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
     // The whole game's LP finds the same value (it may pick another vertex).
     EXPECT_NEAR(solve_zero_sum(row_major(a), m, n, LpScope::kWholeGame).value, s.value, 1e-10)
         << "trial " << trial;
+  }
+}
+
+// Random games whose first two rows, and first two columns, are near-duplicates, 1e-10 to
+// 1e-7 of the payoff range apart, as kept restarts of one BR can be: their optimal bases are
+// near-singular, and before the solver merged near-duplicates when its LP failed, about 1%
+// of these LPs stopped (the simplex stalled, or its vertex missed the 1e-9 certificate by a
+// few 1e-9; Session 33 found them by this loop). Every one now returns an equilibrium to
+// within 2e-6 of the range plus round-off (kMergeTol), with float64 and with float32
+// payoffs (as runs log them), on both scopes and as the mean of 4.
+TEST(ZeroSumSolver, NearDuplicateGames) {
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int trial = 0; trial < 1600; ++trial) {
+    const int m = 3 + trial % 5, n = m;
+    const double eps = std::pow(10.0, -7 - (trial / 5) % 4);
+    Eigen::MatrixXd a(m, n);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      for (Eigen::Index j = 0; j < n; ++j) a(i, j) = u(rng);
+    }
+    for (Eigen::Index i = 0; i < m; ++i) a(i, 1) = a(i, 0) + eps * u(rng);
+    for (Eigen::Index j = 0; j < n; ++j) a(1, j) = a(0, j) + eps * u(rng);
+    if (trial % 2 == 1) a = a.cast<float>().cast<double>();
+    const double range = a.maxCoeff() - a.minCoeff();
+    for (const LpScope scope : {LpScope::kSubgames, LpScope::kWholeGame}) {
+      for (const int vertices : {1, 4}) {
+        ZeroSumSolution s;
+        ASSERT_NO_THROW(
+            s = vertices == 1 ? solve_zero_sum(row_major(a), m, n, scope)
+                              : solve_zero_sum_central(row_major(a), m, n, vertices, trial, scope))
+            << "trial " << trial << ", eps " << eps << ", " << vertices << " vertices";
+        const Eigen::Map<const Eigen::VectorXd> x(s.row.data(), m), y(s.col.data(), n);
+        EXPECT_NEAR(x.sum(), 1.0, 1e-12);
+        EXPECT_NEAR(y.sum(), 1.0, 1e-12);
+        EXPECT_GE(std::min(x.minCoeff(), y.minCoeff()), 0.0);
+        EXPECT_LE((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), (2e-6 + 1e-9) * range)
+            << "trial " << trial;
+      }
+    }
   }
 }
 

@@ -15,8 +15,10 @@ namespace stlgame::trainers {
 namespace {
 
 // The simplex has improving columns, but from a fresh tableau each one's pivot leaves the
-// basis near-singular: a numerical dead end on a degenerate game, not a wrong answer.
-// Fatal for the game's own vertex; a shuffled copy that meets it is left out.
+// basis near-singular, or it ran out of pivots going back to the last well-conditioned
+// basis: a numerical dead end on a degenerate game, not a wrong answer. The game's own
+// vertex then merges its near-duplicate strategies (robust_vertex); a shuffled copy that
+// meets it is left out.
 struct SimplexStalled : std::logic_error {
   using std::logic_error::logic_error;
 };
@@ -42,6 +44,12 @@ constexpr double kMinRcond = 1e-14;
 // Weights of an LP solution below this are round-off (mixture()); the smallest real weight
 // of a run's restricted-game equilibrium seen so far is 1e-5.
 constexpr double kRoundOffWeight = 1e-12;
+// Strategies whose payoffs all lie within this fraction of the payoff range of another's
+// are merged into it when the LP fails on the game (robust_vertex). On random games with
+// two near-duplicate rows and columns 1e-10 to 1e-7 of the range apart, about 1% of the LPs
+// stalled or missed the certificate by a few 1e-9 (their optimal bases are near-singular);
+// at 1e-6 apart and more, none did (tests/fictitious_play_test.cc, NearDuplicateGames).
+constexpr double kMergeTol = 1e-6;
 // The fewest outside strategies a side that one step of subgame_vertex may add (when that
 // many improve); a step adds up to the subgame's size, so a side at most doubles.
 constexpr size_t kSubgameBatch = 4;
@@ -209,13 +217,14 @@ bool is_equilibrium(const RowMajorMap& payoff, const Eigen::VectorXd& row,
 }
 
 // The certificate of an equilibrium (row, col) of `payoff`: no pure deviation gains more
-// than round-off, 1e-9 of the payoff range.
+// than `tolerance`, by default round-off, 1e-9 of the payoff range.
 ZeroSumSolution certified(const RowMajorMap& payoff, const Eigen::VectorXd& row,
-                          const Eigen::VectorXd& col) {
-  char gap[64];
-  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, payoff range %.3g)",
-                certificate_gap(payoff, row, col), payoff_range(payoff));
-  STLGAME_CHECK(is_equilibrium(payoff, row, col),
+                          const Eigen::VectorXd& col, double tolerance = -1) {
+  if (tolerance < 0) tolerance = certificate_tolerance(payoff);
+  char gap[96];
+  std::snprintf(gap, sizeof gap, " (certificate gap %.2g, tolerance %.2g, payoff range %.3g)",
+                certificate_gap(payoff, row, col), tolerance, payoff_range(payoff));
+  STLGAME_CHECK(certificate_gap(payoff, row, col) <= tolerance,
                 std::string("the LP solution is an equilibrium") + gap);
   ZeroSumSolution s;
   s.row.assign(row.data(), row.data() + row.size());
@@ -274,7 +283,10 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff)
   };
   const Eigen::Index max_pivots = 50 * (m + n) + 1000;
   for (Eigen::Index pivots = 0;; ++pivots) {
-    STLGAME_CHECK(pivots < max_pivots, "simplex did not terminate");
+    if (pivots >= max_pivots) {
+      throw SimplexStalled("internal error: the simplex did not terminate in " +
+                           std::to_string(max_pivots) + " pivots");
+    }
     const bool fresh = (careful > 0 || pivots % kRefreshEvery == kRefreshEvery - 1) && reinvert();
     Eigen::Index enter = t.entering(banned);
     if (enter < 0 && !fresh) {
@@ -411,6 +423,71 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> vertex(const RowMajorMap& payoff, Lp
   return scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
 }
 
+// Each row's representative: the first earlier row whose payoffs are all within `delta` of
+// its own, or itself (`rows` true; else the same for columns).
+std::vector<Eigen::Index> representatives(const RowMajorMap& payoff, double delta, bool rows) {
+  const Eigen::Index count = rows ? payoff.rows() : payoff.cols();
+  std::vector<Eigen::Index> rep(static_cast<size_t>(count));
+  std::vector<Eigen::Index> kept;
+  for (Eigen::Index i = 0; i < count; ++i) {
+    rep[static_cast<size_t>(i)] = i;
+    for (const Eigen::Index r : kept) {
+      const double apart = rows ? (payoff.row(i) - payoff.row(r)).cwiseAbs().maxCoeff()
+                                : (payoff.col(i) - payoff.col(r)).cwiseAbs().maxCoeff();
+      if (apart <= delta) {
+        rep[static_cast<size_t>(i)] = r;
+        break;
+      }
+    }
+    if (rep[static_cast<size_t>(i)] == i) kept.push_back(i);
+  }
+  return rep;
+}
+
+// An equilibrium of `payoff` and the tolerance it is certified to. The LP's vertex, to
+// round-off (certificate_tolerance), unless near-duplicate strategies make the LP stall or
+// miss that certificate: then the vertex of the game with each set of strategies within
+// delta = kMergeTol of the range of one another kept once (the first of them), which is an
+// equilibrium of the game to within that game's tolerance plus 2 delta (a merged row's
+// payoff against a mixture is within delta of its representative's, and so is a column's).
+struct Vertex {
+  Eigen::VectorXd row, col;
+  double tolerance = 0;
+};
+Vertex robust_vertex(const RowMajorMap& payoff, LpScope scope) {
+  std::string failure;
+  try {
+    auto [row, col] = vertex(payoff, scope);
+    if (is_equilibrium(payoff, row, col)) return {row, col, certificate_tolerance(payoff)};
+    char gap[64];
+    std::snprintf(gap, sizeof gap, "certificate gap %.2g", certificate_gap(payoff, row, col));
+    failure = gap;
+  } catch (const SimplexStalled& e) {
+    failure = e.what();
+  }
+  const double delta = kMergeTol * payoff_range(payoff);
+  const std::vector<Eigen::Index> row_rep = representatives(payoff, delta, true);
+  const std::vector<Eigen::Index> col_rep = representatives(payoff, delta, false);
+  std::vector<Eigen::Index> rows, cols;
+  for (size_t i = 0; i < row_rep.size(); ++i) {
+    if (row_rep[i] == static_cast<Eigen::Index>(i)) rows.push_back(static_cast<Eigen::Index>(i));
+  }
+  for (size_t j = 0; j < col_rep.size(); ++j) {
+    if (col_rep[j] == static_cast<Eigen::Index>(j)) cols.push_back(static_cast<Eigen::Index>(j));
+  }
+  STLGAME_CHECK(rows.size() < row_rep.size() || cols.size() < col_rep.size(),
+                "the LP of a game without near-duplicate strategies solves (" + failure + ")");
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> merged =
+      payoff(rows, cols);
+  const RowMajorMap game(merged.data(), merged.rows(), merged.cols());
+  const Vertex v = robust_vertex(game, scope);
+  Vertex out{Eigen::VectorXd::Zero(payoff.rows()), Eigen::VectorXd::Zero(payoff.cols()),
+             v.tolerance + 2 * delta};
+  for (size_t i = 0; i < rows.size(); ++i) out.row(rows[i]) = v.row(static_cast<Eigen::Index>(i));
+  for (size_t j = 0; j < cols.size(); ++j) out.col(cols[j]) = v.col(static_cast<Eigen::Index>(j));
+  return out;
+}
+
 RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t cols) {
   STLGAME_CHECK(rows > 0 && cols > 0 && a.size() == rows * cols, "payoff matrix shape");
   const RowMajorMap payoff(a.data(), static_cast<Eigen::Index>(rows),
@@ -424,16 +501,18 @@ RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t col
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
                                LpScope scope) {
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  const auto [row, col] = vertex(payoff, scope);
-  return certified(payoff, row, col);
+  const Vertex v = robust_vertex(payoff, scope);
+  return certified(payoff, v.row, v.col, v.tolerance);
 }
 
 ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
                                        int vertices, uint64_t seed, LpScope scope) {
   STLGAME_CHECK(vertices >= 1, "at least one vertex");
   const RowMajorMap payoff = checked_payoff(a, rows, cols);
-  auto [row, col] = vertex(payoff, scope);
-  certified(payoff, row, col);  // the game's own vertex must pass, as in solve_zero_sum
+  Vertex own = robust_vertex(payoff, scope);
+  certified(payoff, own.row, own.col, own.tolerance);  // as in solve_zero_sum
+  Eigen::VectorXd& row = own.row;
+  Eigen::VectorXd& col = own.col;
   // With subgames, each shuffled copy starts from the strategies that tie against this
   // vertex: every equilibrium plays within them, and the copy's LP then picks among them in
   // its own order, as the whole game's LP would.
@@ -483,7 +562,8 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
     col += y;
     ++found;
   }
-  ZeroSumSolution s = certified(payoff, row / found, col / found);
+  // (the copies pass the round-off certificate; the game's own vertex, at most own.tolerance)
+  ZeroSumSolution s = certified(payoff, row / found, col / found, own.tolerance);
   s.equilibria = found;
   return s;
 }

@@ -30,15 +30,18 @@ enum class LpScope { kSubgames, kWholeGame };
 // round-off does not build up, and dual simplex pivots should its end be infeasible by
 // round-off); the result is
 // checked to be an equilibrium to 1e-9 of A's range. Among several equilibria it returns
-// a vertex of the polytope.
+// a vertex of the polytope. Should near-duplicate strategies (payoffs within 1e-6 of the
+// range of another's everywhere) make the LP stall or miss that certificate, as their
+// near-singular bases can, each set of them is kept once and the vertex of that game is
+// returned, checked to 2e-6 of the range more.
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
                                LpScope scope = LpScope::kSubgames);
 
 // A central equilibrium: the mean of up to `vertices` equilibria, solve_zero_sum's own and
 // those of copies of the game with rows and columns in random orders
 // (std::mt19937_64(seed)), which reach other vertices of a degenerate game's equilibrium
-// set; a copy whose vertex misses the certificate is left out (`equilibria` counts the
-// ones averaged). The equilibria of a
+// set; a copy whose vertex misses the 1e-9 certificate, or whose simplex stalls, is left
+// out (`equilibria` counts the ones averaged). The equilibria of a
 // zero-sum game form a convex product set, so the mean is one too (checked as
 // solve_zero_sum checks). Restricted games of FSP runs have many tied strategies, and a
 // vertex plays as few of them as it can; outside the restricted game the mean is never
