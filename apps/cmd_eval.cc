@@ -78,8 +78,7 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
   const size_t colon = text.rfind(':');
   if (colon != std::string::npos && colon > 0) {
     const std::string dir = text.substr(0, colon), tail = text.substr(colon + 1);
-    const std::string key = tail.substr(0, tail.find('='));
-    if (key == "avg" || key == "br" || key == "brs" || key == "weights") {
+    if (is_run_selection(tail)) {
       if (!path_exists(dir + "/config.yaml")) {
         throw UserError(flag + " '" + text + "': '" + dir +
                         "' is not a run folder (no config.yaml)");
@@ -357,7 +356,8 @@ void register_eval_command(CLI::App& app) {
   cmd->add_option("--ego", args->ego,
                   "DIR:avg | DIR:avg=K | DIR:avg=I-J (the mean of those averages) | DIR:br=K | "
                   "DIR:brs=I-J | DIR:weights=FILE.csv (meta-game "
-                  "--weights-out) | a TorchScript policy file")
+                  "--weights-out) | DIR:refined=R (a stlgame refine folder of the run) | a "
+                  "TorchScript policy file")
       ->required();
   cmd->add_option("--opp", args->opp,
                   "the same forms; repeat for several opponents (episode e plays opponent "

@@ -1,9 +1,9 @@
 // Commands that write policy files from a run folder:
 //
-//   stlgame export --run DIR --role ego|opp [--iteration k [--tail W] | --br k | --weights F.csv]
-//   --out FILE.pt
-//       a run's average (the mean of its last W averages, or one of its BRs) as a
-//       self-contained TorchScript module
+//   stlgame export --run DIR --role ego|opp [--iteration k [--tail W] | --br k | --weights F.csv
+//   | --refined R] --out FILE.pt
+//       a run's average (the mean of its last W averages, one of its BRs, a mixture file's
+//       or a `stlgame refine` folder's profile) as a self-contained TorchScript module
 //       (policies/torchscript_policy.h, docs/torchscript.md);
 //   stlgame br --run DIR --role ego|opp --against SELECTION --out FILE.pt [--temperature T,...]
 //       a fresh gradient best response against a chosen mixture of the other player's
@@ -35,6 +35,7 @@ struct ExportArgs {
   int br = -1;
   int tail = 1;         // the mean of the last `tail` averages up to the iteration
   std::string weights;  // a mixture file instead of the run's averages
+  std::string refined;  // a `stlgame refine` folder of the run: its profile instead
 };
 
 void run_export(const ExportArgs& args) {
@@ -42,11 +43,16 @@ void run_export(const ExportArgs& args) {
   check_writable(args.out, "--out");
   const RunFolder run = RunFolder::open(args.run);
   RunSelection sel;
-  const char* flag = args.br >= 0 ? "--br" : !args.weights.empty() ? "--weights" : "--iteration";
+  const char* flag = args.br >= 0            ? "--br"
+                     : !args.weights.empty() ? "--weights"
+                     : !args.refined.empty() ? "--refined"
+                                             : "--iteration";
   if (args.br >= 0) {
-    sel = parse_run_selection("br=" + std::to_string(args.br), "--br");
+    sel = parse_run_selection("br=" + std::to_string(args.br), flag);
   } else if (!args.weights.empty()) {
-    sel = parse_run_selection("weights=" + args.weights, "--weights");
+    sel = parse_run_selection("weights=" + args.weights, flag);
+  } else if (!args.refined.empty()) {
+    sel = parse_run_selection("refined=" + args.refined, flag);
   } else {
     sel = tail_selection(run, args.iteration, args.tail, "--tail");
   }
@@ -124,7 +130,9 @@ void run_br(const BrArgs& args) {
 void register_export_command(CLI::App& app) {
   auto args = std::make_shared<ExportArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "export", "write a run's average policy (or one BR) as a self-contained TorchScript file");
+      "export",
+      "write a run's average policy (or one BR, or a refined profile) as a self-contained "
+      "TorchScript file");
   cmd->add_option("--run", args->run, "run folder")->required();
   cmd->add_option("--role", args->role, "ego | opp")->required();
   CLI::Option* it = cmd->add_option("--iteration", args->iteration,
@@ -143,9 +151,14 @@ void register_export_command(CLI::App& app) {
                       "the mean of the run's last W averages up to the iteration (W = 10: "
                       "iterations k-9..k)")
           ->capture_default_str();
+  CLI::Option* refined = cmd->add_option(
+      "--refined", args->refined,
+      "the profile of this `stlgame refine` folder of the run instead (its weights.csv over "
+      "the populations it refined and its components)");
   it->excludes(br);
   weights->excludes(it)->excludes(br);
   tail->excludes(br)->excludes(weights);
+  refined->excludes(it)->excludes(br)->excludes(weights)->excludes(tail);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
       ->required();
   cmd->callback([args]() { run_export(*args); });
@@ -161,8 +174,8 @@ void register_br_command(CLI::App& app) {
   cmd->add_option("--role", args->role, "the player to train: ego | opp")->required();
   cmd->add_option("--against", args->against,
                   "the other player's policies: avg, avg=K, avg=I-J (mean of the averages), br=K, "
-                  "brs=I-J (uniform) or "
-                  "weights=FILE.csv (meta-game --weights-out)")
+                  "brs=I-J (uniform), "
+                  "weights=FILE.csv (meta-game --weights-out) or refined=DIR (a refine folder)")
       ->required();
   cmd->add_option("--out", args->out, "the TorchScript file to write")->required();
   cmd->add_option("--epochs", args->epochs, "BR epochs (default: the run's)");

@@ -421,48 +421,6 @@ struct ExploitArgs {
   std::string out;
 };
 
-// What `exploit --refined DIR` reads of DIR/refine.json (written by `stlgame refine`).
-struct RefinedSource {
-  int iteration = 0;
-  size_t population = 0;  // the components are the slots after it
-  size_t components = 0;
-  std::optional<double> checksum;  // population_checksum, if the file has one
-};
-
-constexpr const char* kRefineFile = "refine.json";
-
-RefinedSource read_refined_source(const std::string& dir) {
-  const std::string path = dir + "/" + kRefineFile;
-  if (!path_exists(path))
-    throw UserError("--refined " + dir + ": no " + kRefineFile + " (not a refine folder)");
-  RefinedSource source;
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(io::read_text_file(path));
-    source.iteration = j.at("iteration").get<int>();
-    source.population = j.at("population").get<size_t>();
-    source.components = j.at("components").get<size_t>();
-  } catch (const nlohmann::json::exception& e) {
-    throw UserError(path + ": " + e.what());
-  }
-  if (source.components == 0) throw UserError(path + ": no components");
-  if (j.contains("population_checksum")) source.checksum = j["population_checksum"].get<double>();
-  return source;
-}
-
-// The sum of every parameter of both populations, in slot order: what refine.json records
-// of the populations it refined, so that `exploit --refined` can tell another run's (or
-// another iteration's) populations of the same size from them, wherever the folders moved.
-double population_checksum(const trainers::StlFspProblem& problem) {
-  double sum = 0;
-  for (const Role role : {Role::kEgo, Role::kOpp}) {
-    for (const policies::LstmStack& member : problem.population(role)) {
-      for (const at::Tensor& t : member.parameters()) sum += t.sum().item<double>();
-    }
-  }
-  return sum;
-}
-
 // The two mixtures of a weights file over `slots` population slots (those of iteration k
 // and, for a refined profile, its components); UserError naming the file otherwise.
 std::pair<std::vector<double>, std::vector<double>> read_slot_weights(const std::string& path,
@@ -486,24 +444,15 @@ void run_exploit(const ExploitArgs& args) {
   const trainers::FspState& state = run.state;
   const int done = run.done();
   const bool refined = !args.refined.empty();
-  const RefinedSource source = refined ? read_refined_source(args.refined) : RefinedSource{};
   if (refined && args.tail > 1) throw UserError("--tail and --refined exclude each other");
-  if (refined && args.iteration >= 0 && args.iteration != source.iteration) {
+  const std::optional<RefinedFolder> source =
+      refined ? std::optional(RefinedFolder::open(run, args.refined, "--refined")) : std::nullopt;
+  if (refined && args.iteration >= 0 && args.iteration != source->iteration) {
     throw UserError("--iteration " + std::to_string(args.iteration) + ", but " + args.refined +
-                    " refines iteration " + std::to_string(source.iteration));
+                    " refines iteration " + std::to_string(source->iteration));
   }
-  if (refined && source.iteration > done) {
-    throw UserError(args.refined + " refines iteration " + std::to_string(source.iteration) +
-                    ", but " + dir + " has " + std::to_string(done) +
-                    " finished iterations: another run?");
-  }
-  const int k = run.iteration(refined ? source.iteration : args.iteration);
-  if (refined && source.population != run.population_size(k)) {
-    throw UserError(args.refined + " refines populations of " + std::to_string(source.population) +
-                    " members, but " + dir + " has " + std::to_string(run.population_size(k)) +
-                    " at iteration " + std::to_string(k) + ": another run?");
-  }
-  const size_t slots = run.population_size(k) + source.components;
+  const int k = run.iteration(refined ? source->iteration : args.iteration);
+  const size_t slots = refined ? source->slots() : run.population_size(k);
   if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
   if (args.population_members < 1) throw UserError("--population-members must be >= 1");
   if (args.population_members > 1 && !args.from_population) {
@@ -522,7 +471,7 @@ void run_exploit(const ExploitArgs& args) {
   std::vector<double> ego_weights, opp_weights;
   const int first = tail_first_iteration(k, args.tail, "--tail");
   const std::string weights_file = !args.weights.empty() ? args.weights
-                                   : refined             ? args.refined + "/weights.csv"
+                                   : refined             ? source->weights_path()
                                                          : "";
   if (weights_file.empty()) {
     ego_weights = run.mean_average_weights(first, k, Role::kEgo);
@@ -549,17 +498,13 @@ void run_exploit(const ExploitArgs& args) {
   options.keep_restarts = 1;  // the check measures its BRs; it grows no population
   trainers::StlFspProblem problem(scenario, oracle, options, "");
   problem.load_populations_from(dir + "/policies", run.population_size(k));
-  if (refined) {
-    if (source.checksum && *source.checksum != population_checksum(problem)) {
-      throw UserError(args.refined + " refines other populations than " + dir + "'s of iteration " +
-                      std::to_string(k) + " (their population_checksum differs): another run?");
-    }
+  if (refined) {  // RefinedFolder::open checked that they refine these populations
     std::vector<policies::LstmStack> ego, opp;
     std::vector<std::string> paths;
     const auto topt = at::TensorOptions().dtype(br.dtype);
-    for (size_t c = 0; c < source.components; ++c) {
+    for (size_t c = 0; c < source->components; ++c) {
       for (const Role role : {Role::kEgo, Role::kOpp}) {
-        paths.push_back(trainers::StlFspProblem::policy_path(args.refined + "/policies", role, c));
+        paths.push_back(source->component_path(role, c));
         (role == Role::kEgo ? ego : opp).push_back(policies::LstmStack::load(paths.back(), topt));
       }
     }
@@ -842,7 +787,8 @@ void run_refine(const RefineArgs& args) {
     opp_seed =
         problem.population(Role::kOpp)[problem.best_members(Role::kOpp, ego_weights, 1).front()];
   }
-  const double checksum = population_checksum(problem);
+  const double checksum =
+      population_checksum(problem.population(Role::kEgo), problem.population(Role::kOpp));
   std::fprintf(stderr,
                "[refine] %s iteration %d: %lld ego x %lld opp components%s, %d epochs at lr "
                "%g under %zu training semantics\n",
@@ -950,7 +896,7 @@ void run_refine(const RefineArgs& args) {
   j["wall_seconds"] =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   j["git"] = build_git_describe();
-  io::write_file_atomic(partial + "/" + kRefineFile, j.dump(1) + "\n");
+  io::write_file_atomic(partial + "/" + RefinedFolder::kFile, j.dump(1) + "\n");
   if (std::rename(partial.c_str(), out.c_str()) != 0) {
     throw UserError("cannot rename " + partial + " to " + out + ": " + std::strerror(errno));
   }

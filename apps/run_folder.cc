@@ -281,6 +281,66 @@ policies::LstmStack RunFolder::policy(Role role, int index, at::TensorOptions op
       options);
 }
 
+std::string RefinedFolder::component_path(Role role, size_t c) const {
+  return trainers::StlFspProblem::policy_path(dir + "/policies", role, c);
+}
+
+double population_checksum(const std::vector<policies::LstmStack>& ego,
+                           const std::vector<policies::LstmStack>& opp) {
+  double sum = 0;
+  for (const auto* population : {&ego, &opp}) {
+    for (const policies::LstmStack& member : *population) {
+      for (const at::Tensor& t : member.parameters()) sum += t.sum().item<double>();
+    }
+  }
+  return sum;
+}
+
+RefinedFolder RefinedFolder::open(const RunFolder& run, const std::string& dir,
+                                  const std::string& what) {
+  const std::string path = dir + "/" + kFile;
+  if (!path_exists(path)) {
+    throw UserError(what + " " + dir + ": no " + kFile + " (not a refine folder)");
+  }
+  RefinedFolder f;
+  f.dir = dir;
+  std::optional<double> checksum;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(io::read_text_file(path));
+    f.iteration = j.at("iteration").get<int>();
+    f.population = j.at("population").get<size_t>();
+    f.components = j.at("components").get<size_t>();
+    if (j.contains("population_checksum")) checksum = j["population_checksum"].get<double>();
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": " + e.what());
+  }
+  if (f.components == 0) throw UserError(path + ": no components");
+  if (f.iteration < 0 || f.iteration > run.done()) {
+    throw UserError(dir + " refines iteration " + std::to_string(f.iteration) + ", but " + run.dir +
+                    " has " + std::to_string(run.done()) + " finished iterations: another run?");
+  }
+  if (f.population != run.population_size(f.iteration)) {
+    throw UserError(dir + " refines populations of " + std::to_string(f.population) +
+                    " members, but " + run.dir + " has " +
+                    std::to_string(run.population_size(f.iteration)) + " at iteration " +
+                    std::to_string(f.iteration) + ": another run?");
+  }
+  if (checksum) {
+    const auto options = at::TensorOptions().dtype(run.br.dtype);
+    std::vector<policies::LstmStack> ego, opp;
+    for (size_t i = 0; i < f.population; ++i) {
+      ego.push_back(run.policy(Role::kEgo, static_cast<int>(i), options));
+      opp.push_back(run.policy(Role::kOpp, static_cast<int>(i), options));
+    }
+    if (*checksum != population_checksum(ego, opp)) {
+      throw UserError(dir + " refines other populations than " + run.dir + "'s of iteration " +
+                      std::to_string(f.iteration) +
+                      " (their population_checksum differs): another run?");
+    }
+  }
+  return f;
+}
+
 namespace {
 
 int parse_index(const std::string& s, const std::string& text, const std::string& what) {
@@ -335,11 +395,19 @@ RunSelection parse_run_selection(const std::string& text, const std::string& wha
   } else if (key == "weights" && !value.empty()) {
     sel.kind = RunSelection::Kind::kWeights;
     sel.path = value;
+  } else if (key == "refined" && !value.empty()) {
+    sel.kind = RunSelection::Kind::kRefined;
+    sel.path = value;
   } else {
     throw UserError(what + " '" + text +
-                    "': expected avg, avg=K, avg=I-J, br=K, brs=I-J or weights=FILE");
+                    "': expected avg, avg=K, avg=I-J, br=K, brs=I-J, weights=FILE or refined=DIR");
   }
   return sel;
+}
+
+bool is_run_selection(const std::string& text) {
+  const std::string key = text.substr(0, text.find('='));
+  return key == "avg" || key == "br" || key == "brs" || key == "weights" || key == "refined";
 }
 
 RunSelection tail_selection(const RunFolder& run, int k, int window, const std::string& flag) {
@@ -395,6 +463,32 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
       }
       break;
     }
+    case RunSelection::Kind::kRefined: {
+      const RefinedFolder refined = RefinedFolder::open(run, sel.path, what);
+      const auto [ego, opp] = read_weights_csv(refined.weights_path());
+      weights = role == Role::kEgo ? ego : opp;
+      if (weights.size() != refined.slots()) {
+        throw UserError(refined.weights_path() + ": " + std::to_string(weights.size()) +
+                        " slots, but the populations of iteration " +
+                        std::to_string(refined.iteration) + " and the refined components have " +
+                        std::to_string(refined.slots()));
+      }
+      for (size_t i = 0; i < refined.population; ++i) {
+        parts.push_back(run.policy(role, static_cast<int>(i), options));
+      }
+      for (size_t c = 0; c < refined.components; ++c) {
+        policies::LstmStack component =
+            policies::LstmStack::load(refined.component_path(role, c), options);
+        const policies::LstmShape got = component.shape(), want = parts.front().shape();
+        if (component.count() != 1 || got.obs_dim != want.obs_dim ||
+            got.action_dim != want.action_dim || got.hidden != want.hidden) {
+          throw UserError(refined.component_path(role, c) + " is not one policy of the shape of " +
+                          run.dir + "'s");
+        }
+        parts.push_back(std::move(component));
+      }
+      break;
+    }
   }
   return trainers::played_mixture(parts, weights);
 }
@@ -419,6 +513,9 @@ std::string describe(const RunFolder& run, Role role, const RunSelection& sel) {
       break;
     case RunSelection::Kind::kWeights:
       s += ", the mixture of " + sel.path;
+      break;
+    case RunSelection::Kind::kRefined:
+      s += ", the refined profile of " + sel.path;
       break;
   }
   return s + ")";

@@ -14,12 +14,17 @@
 //             initial random policy). The runners-up kept by --keep-restarts are the
 //             slots after it; they are components of the averages.
 //   brs=i-j   the uniform mixture of br=i .. br=j
+//   weights=F the role's column of a mixture file over the run's population slots
+//             (`stlgame meta-game --weights-out`)
+//   refined=D the profile of a `stlgame refine` folder D of this run: D/weights.csv over
+//             the populations of the iteration it refined and its components after them
 #pragma once
 
 #include <ATen/core/Tensor.h>
 
 #include <memory>
 #include <nlohmann/json_fwd.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -86,18 +91,47 @@ struct RunFolder {
   policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
 };
 
+// A folder `stlgame refine` wrote from a run (layout in apps/cmd_fsp.cc): a profile over
+// the run's populations of one iteration and `components` refined policies a side after
+// them, DIR/policies/ROLE_00c.pt, with its mixtures in DIR/weights.csv.
+struct RefinedFolder {
+  static constexpr const char* kFile = "refine.json";  // its source, settings and results
+  std::string dir;
+  int iteration = 0;      // the iteration whose populations it refined
+  size_t population = 0;  // their members a side; the components are the slots after them
+  size_t components = 0;
+  size_t slots() const { return population + components; }
+  std::string weights_path() const { return dir + "/weights.csv"; }
+  std::string component_path(trainers::Role role, size_t c) const;
+
+  // Reads DIR/refine.json and checks that the folder refines `run`'s populations: its
+  // iteration is one the run finished, with as many members, whose parameters sum to its
+  // population_checksum (when it has one). UserError otherwise, naming `what` (the flag)
+  // when DIR is no refine folder.
+  static RefinedFolder open(const RunFolder& run, const std::string& dir, const std::string& what);
+};
+
+// The sum of every parameter of both populations, in slot order: what refine.json records
+// of the populations it refined (population_checksum), so that a refined profile is never
+// played over another run's (or another iteration's) populations of the same size.
+double population_checksum(const std::vector<policies::LstmStack>& ego,
+                           const std::vector<policies::LstmStack>& opp);
+
 struct RunSelection {
-  enum class Kind { kAverage, kBestResponse, kBestResponses, kWeights };
+  enum class Kind { kAverage, kBestResponse, kBestResponses, kWeights, kRefined };
   Kind kind = Kind::kAverage;
   // avg: -1, -1 (the final); avg=k: k, k; avg=i-j: i, j (the mean of the averages);
   // br=k: k, k; brs=i-j: i, j
   int first = -1, last = -1;
-  std::string path;  // weights=FILE: a mixture file (read_weights_csv)
+  std::string path;  // weights=FILE: a mixture file (read_weights_csv); refined=DIR: the folder
   std::string text;
 };
 
 // Parses a selection string (see above); UserError naming `what` otherwise.
 RunSelection parse_run_selection(const std::string& text, const std::string& what);
+// Whether `text` starts with a selection's key (avg, br, brs, weights, refined), as the
+// part after DIR: in `eval --ego DIR:SELECTION` does (a policy file's name otherwise).
+bool is_run_selection(const std::string& text);
 // The first iteration of the tail mean of the `window` averages ending at iteration k,
 // k - window + 1; UserError naming `flag` unless 1 <= window <= k + 1.
 int tail_first_iteration(int k, int window, const std::string& flag);

@@ -181,7 +181,7 @@ expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario
 # Every output path is checked before the episodes run: no JSON without its plot.
 expect_error eval_plot_folder "--plot '$tmp/none/p.png': cannot write into folder" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --out "$tmp/eval.json" --plot "$tmp/none/p.png"
 [ -e "$tmp/eval.json" ] && { echo "FAIL eval_plot_folder: wrote eval.json"; fail=1; }
-expect_error br_against "expected avg, avg=K, avg=I-J, br=K, brs=I-J or weights=FILE" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
+expect_error br_against "expected avg, avg=K, avg=I-J, br=K, brs=I-J, weights=FILE or refined=DIR" br --run "$tmp/run1" --role ego --against best --out "$tmp/x.pt"
 expect_error br_temperature "--temperature must be > 0" br --run "$tmp/run1" --role ego --against avg --temperature 10,0 --out "$tmp/x.pt"
 [ -e "$tmp/x.pt" ] && { echo "FAIL br_temperature: wrote x.pt"; fail=1; }
 # br --temperature trains every initialisation under each temperature and says so.
@@ -222,7 +222,7 @@ printf 'slot,ego,opp\n0,0.5,0.5\n1,0,0\n2,0,0\n3,0.5,0.5\n' >"$tmp/w_many.csv"
 expect_error export_weights_many "--weights: $tmp/w_many.csv weights 4 members, but the run '$tmp/run1' has 3" export --run "$tmp/run1" --role ego --weights "$tmp/w_many.csv" --out "$tmp/x.pt"
 expect_error export_weights_and_iteration "--iteration excludes --weights" export --run "$tmp/run1" --role ego --weights "$tmp/w_many.csv" --iteration 1 --out "$tmp/x.pt"
 expect_error eval_weights_sum "the ego weights sum to 0.900000" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=$tmp/w_sum.csv" --opp "$tmp/run1:avg"
-expect_error eval_weights_empty "expected avg, avg=K, avg=I-J, br=K, brs=I-J or weights=FILE" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=" --opp "$tmp/run1:avg"
+expect_error eval_weights_empty "expected avg, avg=K, avg=I-J, br=K, brs=I-J, weights=FILE or refined=DIR" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:weights=" --opp "$tmp/run1:avg"
 expect_error export_tail_long "--tail 4 must be in 1..3" export --run "$tmp/run1" --role ego --tail 4 --out "$tmp/x.pt"
 expect_error export_tail_iteration "--iteration 5 is out of range" export --run "$tmp/run1" --role ego --iteration 5 --tail 2 --out "$tmp/x.pt"
 expect_error export_tail_br "excludes" export --run "$tmp/run1" --role ego --br 1 --tail 2 --out "$tmp/x.pt"
@@ -248,6 +248,13 @@ expect_error exploit_refined_run "$tmp/ref1 refines iteration 2, but $tmp/run_te
 printf 'slot,ego,opp\n0,0.5,0.5\n1,0.5,0.5\n2,0,0\n' >"$tmp/w_good3.csv"
 expect_error exploit_refined_weights "3 slots, but the populations of iteration 2 and the refined components have" exploit --run "$tmp/run1" --refined "$tmp/ref1" --weights "$tmp/w_good3.csv"
 ls "$tmp/ref1"/exploit*.json >/dev/null 2>&1 && { echo "FAIL: a refused exploit --refined wrote a result"; fail=1; }
+# export --refined / eval DIR:refined=R: the same folder checks, nothing written
+expect_error export_refined_missing "--refined $tmp: no refine.json (not a refine folder)" export --run "$tmp/run1" --role ego --refined "$tmp" --out "$tmp/ref_x.pt"
+expect_error export_refined_run "$tmp/ref1 refines iteration 2, but $tmp/run_temps has 1 finished iterations: another run?" export --run "$tmp/run_temps" --role ego --refined "$tmp/ref1" --out "$tmp/ref_x.pt"
+expect_error export_refined_and_tail "--tail excludes --refined" export --run "$tmp/run1" --role ego --refined "$tmp/ref1" --tail 2 --out "$tmp/ref_x.pt"
+[ -e "$tmp/ref_x.pt" ] && { echo "FAIL: a refused export --refined wrote a file"; fail=1; }
+expect_error eval_refined_missing "--ego $tmp: no refine.json (not a refine folder)" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:refined=$tmp" --opp "$tmp/run1:avg"
+expect_error eval_refined_run "$tmp/ref1 refines iteration 2, but $tmp/run_temps has 1 finished iterations" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run_temps:refined=$tmp/ref1"
 for c in export eval br meta-game refine; do
   "$bin" $c --help | grep -q -- "--out" || { echo "FAIL $c --help"; fail=1; }
 done

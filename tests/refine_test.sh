@@ -7,8 +7,9 @@
 # union_game.csv, whose populations' block is meta-game's game, and `exploit --refined`
 # checks it over the populations and the components (and refuses a folder whose
 # population_checksum is not the run's). Under --objective exploitability the exploiters
-# are one more component a side, which exploit --refined loads. A refused refine writes
-# nothing.
+# are one more component a side, which exploit --refined loads. `export --refined` writes
+# the weights.csv mixture of the members and components, and `eval RUN:refined=DIR` plays
+# it as the exported files do. A refused refine writes nothing.
 # Usage: refine_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -27,6 +28,17 @@ trap 'rm -rf "$tmp"' EXIT
   >"$tmp/exploit.txt" 2>"$tmp/exploit.log" || { cat "$tmp/exploit.log"; exit 1; }
 "$bin" --threads 1 exploit --run "$tmp/run" --refined "$tmp/refx" --epochs 1 --restarts 1 \
   >/dev/null 2>"$tmp/exploitx.log" || { cat "$tmp/exploitx.log"; exit 1; }
+for role in ego opp; do
+  "$bin" --threads 1 export --run "$tmp/run" --role $role --refined "$tmp/ref" --out "$tmp/ref_$role.pt" \
+    >/dev/null 2>"$tmp/export.log" || { cat "$tmp/export.log"; exit 1; }
+done
+# the refined profile played from the folder (DIR:refined=R) and from the exported files
+"$bin" --threads 1 eval --scenario "$scenario" --init 1 --ego "$tmp/run:refined=$tmp/ref" \
+  --opp "$tmp/run:refined=$tmp/ref" --episodes 24 --opp-noise 0.1 --seed 3 --out "$tmp/eval_dir.json" \
+  >/dev/null 2>"$tmp/eval.log" || { cat "$tmp/eval.log"; exit 1; }
+"$bin" --threads 1 eval --scenario "$scenario" --init 1 --ego "$tmp/ref_ego.pt" --opp "$tmp/ref_opp.pt" \
+  --episodes 24 --opp-noise 0.1 --seed 3 --out "$tmp/eval_pt.json" >/dev/null 2>"$tmp/eval.log" ||
+  { cat "$tmp/eval.log"; exit 1; }
 "$bin" --threads 1 meta-game --run "$tmp/run" --iteration 2 --out "$tmp/meta2.csv" >/dev/null 2>&1 ||
   { echo "FAIL meta-game"; exit 1; }
 fail=0
@@ -113,6 +125,29 @@ for role, avg in (("ego", ego_avg), ("opp", opp_avg)):
         unplayed_seen += avg[s] == 0
         if same != (avg[s] == 0):
             print(f"FAIL {role} component {c} (slot {s}, weight {avg[s]}): {'unchanged' if same else 'moved'}"); ok = False
+# export --refined: the weights.csv mixture, its played slots in order, each the policy of
+# its slot (a run member or a refined component)
+for role, w in (("ego", we), ("opp", wo)):
+    m = torch.jit.load(f"{tmp}/ref_{role}.pt")
+    played = [s for s in range(len(w)) if w[s] > 0]
+    got = m.weights.tolist()
+    if m.num_policies != len(played) or max(abs(a - w[s]) for a, s in zip(got, played)) > 1e-12:
+        print(f"FAIL export --refined {role}: weights {got}, want {[w[s] for s in played]}"); ok = False
+        continue
+    for k, s in enumerate(played):
+        src = (f"{tmp}/run/policies/{role}_{s:03d}.pt" if s < n
+               else f"{tmp}/ref/policies/{role}_{s - n:03d}.pt")
+        if not all(torch.equal(getattr(m, name)[k], t[0]) for name, t in zip(("w", "b", "head_w", "head_b"), tensors(src))):
+            print(f"FAIL export --refined {role} component {k} is not slot {s} ({src})"); ok = False
+if not any(s >= n for s in range(len(we)) if we[s] > 0) and not any(s >= n for s in range(len(wo)) if wo[s] > 0):
+    print("FAIL weights.csv plays no refined component: export --refined is not checked on one"); ok = False
+ed, ep = json.load(open(f"{tmp}/eval_dir.json")), json.load(open(f"{tmp}/eval_pt.json"))
+# (the exported module steps in TorchScript, the framework in its fused kernels: 1e-6, as
+# the TorchScript tests allow)
+if (any(abs(ed[key] - ep[key]) > 1e-6 for key in ("rho_mean", "rho_std", "rho_min", "rho_max"))
+        or ed["episodes"] != 24 or ep["episodes"] != 24 or ed["satisfaction_rate"] != ep["satisfaction_rate"]):
+    print(f"FAIL eval RUN:refined=DIR: rho_mean {ed['rho_mean']}, "
+          f"its exported files: {ep['rho_mean']}"); ok = False
 if unplayed_seen == 0:
     print(f"FAIL the test run's averages play the same slots: no unplayed component to check ({ego_avg}, {opp_avg})"); ok = False
 sys.exit(0 if ok else 1)
