@@ -11,7 +11,8 @@
 // with each scope, seconds reported. Such random games play about half their strategies,
 // far more than the restricted games of runs do. Stress: 10 games of 150-250 strategies a
 // side where half the rows and columns are copies of others plus U(-1e-7, 1e-7), clamped
-// to [-0.5, 0.5], float32; for each, certified or refused, and the certificate's gap.
+// to [-0.5, 0.5], float32; for each, certified or refused, the certificate's gap and its
+// tolerance (above 1e-9 where near-duplicates were merged).
 // --games: restricted games of runs (`stlgame meta-game` CSVs), each solved for one
 // equilibrium and for the mean of 8 (`--nash-equilibria 8`) with each scope, and for the
 // entropy-regularized equilibrium of gap 0.02 (`--nash-entropy-gap 0.02`).
@@ -163,8 +164,9 @@ void stress() {
       try {
         const ZeroSumSolution s =
             solve_zero_sum(v, static_cast<size_t>(m), static_cast<size_t>(n), scope);
-        std::printf("game %d, %d x %d, %s: certified, gap %.2g\n", trial, m, n, name,
-                    gap(v, m, n, s));
+        std::printf("game %d, %d x %d, %s: certified, gap %.2g (tolerance %.2g%s)\n", trial, m, n,
+                    name, gap(v, m, n, s), s.tolerance,
+                    s.tolerance > 1e-9 * (1 + 1e-12) ? ", near-duplicates merged" : "");
       } catch (const std::logic_error& e) {
         ++refused;
         std::printf("game %d, %d x %d, %s: refused: %s\n", trial, m, n, name, e.what());

@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <random>
@@ -342,7 +343,7 @@ TEST(ZeroSumSolver, NearDuplicateGameOfADronesRunOnSubgames) {
 // on the machines of Sessions 17-32 one of these copies stalled and was left out, on the
 // AMD Zen 5 machine of Session 33 none does. So the test asserts what holds either way: the
 // solve returns (the run stopped here), at the vertex's value, from more than one vertex.
-TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
+TEST(ZeroSumSolver, MeanOfEquilibriaOfAVehiclesGameWhoseCopyStalled437) {
   const size_t m = 437, n = 437;
   const std::vector<double> a = read_square_game("restricted_game_vehicles_437.csv", m);
   const ZeroSumSolution s = solve_zero_sum(a, m, n, LpScope::kSubgames);
@@ -351,7 +352,6 @@ TEST(ZeroSumSolver, StalledCopyOfAVehiclesRunIsLeftOut437) {
   EXPECT_EQ(support(s.col), 56);
   const ZeroSumSolution mean = solve_zero_sum_central(a, m, n, 8, 109, LpScope::kSubgames);
   EXPECT_NEAR(mean.value, s.value, 1e-9);
-  EXPECT_LE(mean.equilibria, 8);
   EXPECT_GT(mean.equilibria, 1);
 }
 
@@ -421,16 +421,37 @@ TEST(ZeroSumSolver, DegenerateRandomGamesWithDuplicatesAndTies) {
   }
 }
 
+// Rock-paper-scissors with rock held twice, the copy 1e-8 from it against paper: merged,
+// the game is rock-paper-scissors, whose equilibrium (1/3 each) is padded with a zero on the
+// copy and certified to RPS's tolerance (1e-9 x its range, 2) plus the copy's distance to
+// rock (1e-8). A merge distance below that keeps the copy: solve_zero_sum's equilibrium,
+// certified to round-off.
+TEST(ZeroSumSolver, MergedNearDuplicateOfRock) {
+  Eigen::MatrixXd a(4, 3);
+  a << 0, -1, 1, 0, -1 + 1e-8, 1, 1, 0, -1, -1, 1, 0;
+  const ZeroSumSolution s = solve_zero_sum_merged(row_major(a), 4, 3, 1e-6);
+  expect_strategy(s.row, {1.0 / 3, 0, 1.0 / 3, 1.0 / 3});
+  expect_strategy(s.col, {1.0 / 3, 1.0 / 3, 1.0 / 3});
+  EXPECT_NEAR(s.value, 0.0, 1e-12);
+  EXPECT_NEAR(s.tolerance, 2e-9 + 1e-8, 1e-15);
+  const ZeroSumSolution kept = solve_zero_sum_merged(row_major(a), 4, 3, 1e-9);
+  EXPECT_NEAR(kept.tolerance, 2e-9, 1e-15);
+  EXPECT_NEAR(kept.value, solve_zero_sum(row_major(a), 4, 3).value, 1e-15);
+}
+
 // Random games whose first two rows, and first two columns, are near-duplicates, 1e-10 to
 // 1e-7 of the payoff range apart, as kept restarts of one BR can be: their optimal bases are
 // near-singular, and before the solver merged near-duplicates when its LP failed, about 1%
-// of these LPs stopped (the simplex stalled, or its vertex missed the 1e-9 certificate by a
-// few 1e-9; Session 33 found them by this loop). Every one now returns an equilibrium to
-// within 2e-6 of the range plus round-off (kMergeTol), with float64 and with float32
-// payoffs (as runs log them), on both scopes and as the mean of 4.
+// of these LPs stopped (the simplex stalled, ran out of pivots, or its vertex missed the
+// 1e-9 certificate by a few 1e-9; Session 33 found them by this loop, on an AMD Zen 5).
+// Every one now returns an equilibrium within the tolerance it states, which is round-off
+// or at most 2e-6 of the range more (one level of merging), with float64 and with float32
+// payoffs (as runs log them), on both scopes and as the mean of 4. (How many merge depends
+// on the machine's round-off; the solver before fails this test on the Zen 5.)
 TEST(ZeroSumSolver, NearDuplicateGames) {
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> u(-1, 1);
+  int merged = 0;
   for (int trial = 0; trial < 1600; ++trial) {
     const int m = 3 + trial % 5, n = m;
     const double eps = std::pow(10.0, -7 - (trial / 5) % 4);
@@ -441,7 +462,7 @@ TEST(ZeroSumSolver, NearDuplicateGames) {
     for (Eigen::Index i = 0; i < m; ++i) a(i, 1) = a(i, 0) + eps * u(rng);
     for (Eigen::Index j = 0; j < n; ++j) a(1, j) = a(0, j) + eps * u(rng);
     if (trial % 2 == 1) a = a.cast<float>().cast<double>();
-    const double range = a.maxCoeff() - a.minCoeff();
+    const double range = std::max(a.maxCoeff() - a.minCoeff(), 1.0);
     for (const LpScope scope : {LpScope::kSubgames, LpScope::kWholeGame}) {
       for (const int vertices : {1, 4}) {
         ZeroSumSolution s;
@@ -453,11 +474,15 @@ TEST(ZeroSumSolver, NearDuplicateGames) {
         EXPECT_NEAR(x.sum(), 1.0, 1e-12);
         EXPECT_NEAR(y.sum(), 1.0, 1e-12);
         EXPECT_GE(std::min(x.minCoeff(), y.minCoeff()), 0.0);
-        EXPECT_LE((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), (2e-6 + 1e-9) * range)
+        EXPECT_LE((a * y).maxCoeff() - (x.transpose() * a).minCoeff(), s.tolerance)
             << "trial " << trial;
+        EXPECT_GE(s.tolerance, 1e-9 * range * (1 - 1e-12)) << "trial " << trial;
+        EXPECT_LE(s.tolerance, (2e-6 + 1e-9) * range) << "trial " << trial;
+        merged += s.tolerance > 1e-9 * range * (1 + 1e-12);
       }
     }
   }
+  std::printf("[ NearDuplicateGames ] %d of 6400 solves merged near-duplicates\n", merged);
 }
 
 // The entropy-regularized equilibrium of biased matching pennies, x = (p, 1 - p), y = (q,

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <string>
 #include <utility>
@@ -230,6 +231,7 @@ ZeroSumSolution certified(const RowMajorMap& payoff, const Eigen::VectorXd& row,
   s.row.assign(row.data(), row.data() + row.size());
   s.col.assign(col.data(), col.data() + col.size());
   s.value = row.dot(payoff * col);
+  s.tolerance = tolerance;
   return s;
 }
 
@@ -284,8 +286,8 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff)
   const Eigen::Index max_pivots = 50 * (m + n) + 1000;
   for (Eigen::Index pivots = 0;; ++pivots) {
     if (pivots >= max_pivots) {
-      throw SimplexStalled("internal error: the simplex did not terminate in " +
-                           std::to_string(max_pivots) + " pivots");
+      throw SimplexStalled("the simplex did not terminate in " + std::to_string(max_pivots) +
+                           " pivots");
     }
     const bool fresh = (careful > 0 || pivots % kRefreshEvery == kRefreshEvery - 1) && reinvert();
     Eigen::Index enter = t.entering(banned);
@@ -297,8 +299,8 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> lp_vertex(const RowMajorMap& payoff)
     if (enter < 0) {
       if (t.entering() >= 0) {
         throw SimplexStalled(
-            "internal error: the simplex stalled: every improving column leaves the basis "
-            "near-singular (a degenerate game)");
+            "the simplex stalled: every improving column leaves the basis near-singular (a "
+            "degenerate game)");
       }
       // Optimal reduced costs on a fresh tableau. Should round-off in the ratio tests have
       // left a basic value below zero, dual simplex pivots restore feasibility; they keep
@@ -423,69 +425,107 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> vertex(const RowMajorMap& payoff, Lp
   return scope == LpScope::kSubgames ? subgame_vertex(payoff) : lp_vertex(payoff);
 }
 
-// Each row's representative: the first earlier row whose payoffs are all within `delta` of
-// its own, or itself (`rows` true; else the same for columns).
-std::vector<Eigen::Index> representatives(const RowMajorMap& payoff, double delta, bool rows) {
+// Near-duplicate strategies of one side: each row's representative, the first earlier
+// kept row whose payoffs are all within `delta` of its own (itself if there is none), and
+// the largest such distance of a row to its representative (`rows` true; else columns).
+struct Representatives {
+  std::vector<Eigen::Index> kept;  // ascending
+  double apart = 0;
+};
+Representatives representatives(const RowMajorMap& payoff, double delta, bool rows) {
   const Eigen::Index count = rows ? payoff.rows() : payoff.cols();
-  std::vector<Eigen::Index> rep(static_cast<size_t>(count));
-  std::vector<Eigen::Index> kept;
+  Representatives r;
   for (Eigen::Index i = 0; i < count; ++i) {
-    rep[static_cast<size_t>(i)] = i;
-    for (const Eigen::Index r : kept) {
-      const double apart = rows ? (payoff.row(i) - payoff.row(r)).cwiseAbs().maxCoeff()
-                                : (payoff.col(i) - payoff.col(r)).cwiseAbs().maxCoeff();
+    bool merged = false;
+    for (const Eigen::Index k : r.kept) {
+      const double apart = rows ? (payoff.row(i) - payoff.row(k)).cwiseAbs().maxCoeff()
+                                : (payoff.col(i) - payoff.col(k)).cwiseAbs().maxCoeff();
       if (apart <= delta) {
-        rep[static_cast<size_t>(i)] = r;
+        r.apart = std::max(r.apart, apart);
+        merged = true;
         break;
       }
     }
-    if (rep[static_cast<size_t>(i)] == i) kept.push_back(i);
+    if (!merged) r.kept.push_back(i);
   }
-  return rep;
+  return r;
 }
 
-// An equilibrium of `payoff` and the tolerance it is certified to. The LP's vertex, to
-// round-off (certificate_tolerance), unless near-duplicate strategies make the LP stall or
-// miss that certificate: then the vertex of the game with each set of strategies within
-// delta = kMergeTol of the range of one another kept once (the first of them), which is an
-// equilibrium of the game to within that game's tolerance plus 2 delta (a merged row's
-// payoff against a mixture is within delta of its representative's, and so is a column's).
+// An equilibrium and the tolerance of its certificate: no pure deviation gains more.
 struct Vertex {
   Eigen::VectorXd row, col;
   double tolerance = 0;
 };
+
+Vertex robust_vertex(const RowMajorMap& payoff, LpScope scope);
+
+// The game with near-duplicate strategies merged (those within merge x the payoff range
+// of an earlier kept one, everywhere) solved by robust_vertex, its equilibrium padded with
+// zeros: one of the game to within the merged game's tolerance plus the largest distance
+// of a merged row to its kept one plus that of a merged column (against any mixture of the
+// kept strategies a merged one pays within that distance of its kept one). nullopt when
+// nothing merges.
+std::optional<Vertex> merged_vertex(const RowMajorMap& payoff, double merge, LpScope scope) {
+  const double delta = merge * payoff_range(payoff);
+  const Representatives rows = representatives(payoff, delta, true);
+  const Representatives cols = representatives(payoff, delta, false);
+  if (rows.kept.size() == static_cast<size_t>(payoff.rows()) &&
+      cols.kept.size() == static_cast<size_t>(payoff.cols())) {
+    return std::nullopt;
+  }
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> merged =
+      payoff(rows.kept, cols.kept);
+  const RowMajorMap game(merged.data(), merged.rows(), merged.cols());
+  const Vertex v = robust_vertex(game, scope);
+  Vertex out{Eigen::VectorXd::Zero(payoff.rows()), Eigen::VectorXd::Zero(payoff.cols()),
+             v.tolerance + rows.apart + cols.apart};
+  for (size_t i = 0; i < rows.kept.size(); ++i) {
+    out.row(rows.kept[i]) = v.row(static_cast<Eigen::Index>(i));
+  }
+  for (size_t j = 0; j < cols.kept.size(); ++j) {
+    out.col(cols.kept[j]) = v.col(static_cast<Eigen::Index>(j));
+  }
+  return out;
+}
+
+// The LP's vertex, certified to round-off (certificate_tolerance), unless near-duplicate
+// strategies make the LP stall or miss that certificate: then merged_vertex with merge =
+// kMergeTol (or the LP's own vertex, if that is no further from an equilibrium and within
+// the merged one's tolerance). Each level of merging adds its distances to the tolerance;
+// one level has sufficed on every game measured.
 Vertex robust_vertex(const RowMajorMap& payoff, LpScope scope) {
+  std::optional<Vertex> lp;
   std::string failure;
   try {
     auto [row, col] = vertex(payoff, scope);
     if (is_equilibrium(payoff, row, col)) return {row, col, certificate_tolerance(payoff)};
     char gap[64];
-    std::snprintf(gap, sizeof gap, "certificate gap %.2g", certificate_gap(payoff, row, col));
+    std::snprintf(gap, sizeof gap, "its vertex's certificate gap is %.2g",
+                  certificate_gap(payoff, row, col));
     failure = gap;
+    lp = Vertex{row, col, 0};
   } catch (const SimplexStalled& e) {
     failure = e.what();
   }
-  const double delta = kMergeTol * payoff_range(payoff);
-  const std::vector<Eigen::Index> row_rep = representatives(payoff, delta, true);
-  const std::vector<Eigen::Index> col_rep = representatives(payoff, delta, false);
-  std::vector<Eigen::Index> rows, cols;
-  for (size_t i = 0; i < row_rep.size(); ++i) {
-    if (row_rep[i] == static_cast<Eigen::Index>(i)) rows.push_back(static_cast<Eigen::Index>(i));
+  std::optional<Vertex> merged = merged_vertex(payoff, kMergeTol, scope);
+  const auto what = [&]() {
+    char game[128];
+    std::snprintf(game, sizeof game,
+                  "the LP of a %lld x %lld game (payoff range %.3g) fails only on near-duplicate "
+                  "strategies, which merge: ",
+                  static_cast<long long>(payoff.rows()), static_cast<long long>(payoff.cols()),
+                  payoff_range(payoff));
+    return game + failure + ", and none are within " + std::to_string(kMergeTol) + " of the range";
+  };
+  STLGAME_CHECK(merged.has_value(), what());
+  if (lp) {
+    const double gap = certificate_gap(payoff, lp->row, lp->col);
+    if (gap <= merged->tolerance && gap <= certificate_gap(payoff, merged->row, merged->col)) {
+      lp->tolerance = merged->tolerance;
+      return *lp;
+    }
   }
-  for (size_t j = 0; j < col_rep.size(); ++j) {
-    if (col_rep[j] == static_cast<Eigen::Index>(j)) cols.push_back(static_cast<Eigen::Index>(j));
-  }
-  STLGAME_CHECK(rows.size() < row_rep.size() || cols.size() < col_rep.size(),
-                "the LP of a game without near-duplicate strategies solves (" + failure + ")");
-  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> merged =
-      payoff(rows, cols);
-  const RowMajorMap game(merged.data(), merged.rows(), merged.cols());
-  const Vertex v = robust_vertex(game, scope);
-  Vertex out{Eigen::VectorXd::Zero(payoff.rows()), Eigen::VectorXd::Zero(payoff.cols()),
-             v.tolerance + 2 * delta};
-  for (size_t i = 0; i < rows.size(); ++i) out.row(rows[i]) = v.row(static_cast<Eigen::Index>(i));
-  for (size_t j = 0; j < cols.size(); ++j) out.col(cols[j]) = v.col(static_cast<Eigen::Index>(j));
-  return out;
+  return *merged;
 }
 
 RowMajorMap checked_payoff(const std::vector<double>& a, size_t rows, size_t cols) {
@@ -505,6 +545,15 @@ ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t
   return certified(payoff, v.row, v.col, v.tolerance);
 }
 
+ZeroSumSolution solve_zero_sum_merged(const std::vector<double>& a, size_t rows, size_t cols,
+                                      double merge, LpScope scope) {
+  const RowMajorMap payoff = checked_payoff(a, rows, cols);
+  STLGAME_CHECK(merge >= 0 && std::isfinite(merge), "a merge distance >= 0");
+  const std::optional<Vertex> merged = merged_vertex(payoff, merge, scope);
+  const Vertex v = merged ? *merged : robust_vertex(payoff, scope);
+  return certified(payoff, v.row, v.col, v.tolerance);
+}
+
 ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows, size_t cols,
                                        int vertices, uint64_t seed, LpScope scope) {
   STLGAME_CHECK(vertices >= 1, "at least one vertex");
@@ -514,8 +563,9 @@ ZeroSumSolution solve_zero_sum_central(const std::vector<double>& a, size_t rows
   Eigen::VectorXd& row = own.row;
   Eigen::VectorXd& col = own.col;
   // With subgames, each shuffled copy starts from the strategies that tie against this
-  // vertex: every equilibrium plays within them, and the copy's LP then picks among them in
-  // its own order, as the whole game's LP would.
+  // vertex: every equilibrium plays within them (when the vertex is exact to round-off; a
+  // merged one's ties are only a start, which the subgames grow), and the copy's LP then
+  // picks among them in its own order, as the whole game's LP would.
   const Strategies ties = tied(payoff, row, col);
   std::vector<Eigen::Index> row_at(rows), col_at(cols);  // a strategy's place in the copy
   int found = 1;

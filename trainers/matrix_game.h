@@ -1,4 +1,5 @@
-// Exact equilibria of finite two-player zero-sum games, for the restricted-game ("nash")
+// Equilibria of finite two-player zero-sum games, exact to round-off (or to a stated
+// tolerance where near-duplicate strategies are merged), for the restricted-game ("nash")
 // averaging rule of the FSP loop: the meta-game whose strategies are the BRs found so far
 // (the double-oracle / PSRO meta-solver), and for tests.
 #pragma once
@@ -14,11 +15,14 @@ struct ZeroSumSolution {
   std::vector<double> col;  // the minimiser's mixed strategy (columns), sums to 1
   double value = 0;         // row^T A col: the game's value
   int equilibria = 1;       // how many equilibria were averaged (solve_zero_sum_central)
+  // The certificate's: no pure deviation gains more than this against the other's
+  // strategy. 1e-9 x max(1, payoff range), unless near-duplicate strategies were merged.
+  double tolerance = 0;
 };
 
 // Where the LP is solved: on growing subgames of the game (the double oracle within the
 // matrix: the LP of some rows and columns, grown by the outside strategies that beat its
-// solution until none does), or on the whole game at once. Both are exact; restricted
+// solution until none does), or on the whole game at once. Both solve the same LP; restricted
 // games of FSP runs play few of their members, where subgames are much faster
 // (docs/benchmarks.md). On a degenerate game the two may return different vertices.
 enum class LpScope { kSubgames, kWholeGame };
@@ -30,12 +34,23 @@ enum class LpScope { kSubgames, kWholeGame };
 // round-off does not build up, and dual simplex pivots should its end be infeasible by
 // round-off); the result is
 // checked to be an equilibrium to 1e-9 of A's range. Among several equilibria it returns
-// a vertex of the polytope. Should near-duplicate strategies (payoffs within 1e-6 of the
-// range of another's everywhere) make the LP stall or miss that certificate, as their
-// near-singular bases can, each set of them is kept once and the vertex of that game is
-// returned, checked to 2e-6 of the range more.
+// a vertex of the polytope. Should near-duplicate strategies make the LP stall or miss
+// that certificate, as their near-singular bases can, it returns solve_zero_sum_merged's
+// equilibrium with merge = 1e-6 (or the LP's vertex, if that is no further from an
+// equilibrium), whose `tolerance` says how exact it is: at most 2e-6 x the range more per
+// level of merging (one level has sufficed on every game measured).
 ZeroSumSolution solve_zero_sum(const std::vector<double>& a, size_t rows, size_t cols,
                                LpScope scope = LpScope::kSubgames);
+
+// An equilibrium of the game with its near-duplicate strategies merged: each row (column)
+// whose payoffs all lie within merge x max(1, payoff range) of an earlier kept one's is left
+// out, the smaller game is solved as solve_zero_sum solves it, and its equilibrium, padded
+// with zeros, is certified on the whole game to that game's tolerance plus the largest
+// distance of a left-out row to its kept one plus that of a left-out column (against any
+// mixture of the kept strategies a left-out one pays within its distance of its kept one).
+// With nothing within that distance it is solve_zero_sum's.
+ZeroSumSolution solve_zero_sum_merged(const std::vector<double>& a, size_t rows, size_t cols,
+                                      double merge, LpScope scope = LpScope::kSubgames);
 
 // A central equilibrium: the mean of up to `vertices` equilibria, solve_zero_sum's own and
 // those of copies of the game with rows and columns in random orders
