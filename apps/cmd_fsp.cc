@@ -445,6 +445,14 @@ void run_exploit(const ExploitArgs& args) {
   const int done = run.done();
   const bool refined = !args.refined.empty();
   if (refined && args.tail > 1) throw UserError("--tail and --refined exclude each other");
+  if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
+  if (args.population_members < 1) throw UserError("--population-members must be >= 1");
+  if (args.population_members > 1 && !args.from_population) {
+    throw UserError("--population-members needs --from-population");
+  }
+  if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+  if (!args.temperature.empty()) check_temperatures(args.temperature);
+  // (after the cheap checks: it reads both populations for their checksum)
   const std::optional<RefinedFolder> source =
       refined ? std::optional(RefinedFolder::open(run, args.refined, "--refined")) : std::nullopt;
   if (refined && args.iteration >= 0 && args.iteration != source->iteration) {
@@ -453,13 +461,6 @@ void run_exploit(const ExploitArgs& args) {
   }
   const int k = run.iteration(refined ? source->iteration : args.iteration);
   const size_t slots = refined ? source->slots() : run.population_size(k);
-  if (args.restarts < 1 || args.epochs < 1) throw UserError("--restarts and --epochs must be >= 1");
-  if (args.population_members < 1) throw UserError("--population-members must be >= 1");
-  if (args.population_members > 1 && !args.from_population) {
-    throw UserError("--population-members needs --from-population");
-  }
-  if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
-  if (!args.temperature.empty()) check_temperatures(args.temperature);
   const std::string out = !args.out.empty() ? args.out
                           : refined         ? args.refined + "/exploit.json"
                           : args.tail > 1   ? dir + "/exploit_" + std::to_string(k) + "_tail" +
@@ -788,7 +789,7 @@ void run_refine(const RefineArgs& args) {
         problem.population(Role::kOpp)[problem.best_members(Role::kOpp, ego_weights, 1).front()];
   }
   const double checksum =
-      population_checksum(problem.population(Role::kEgo), problem.population(Role::kOpp));
+      population_checksum(problem.population(Role::kEgo), problem.population(Role::kOpp)).sum;
   std::fprintf(stderr,
                "[refine] %s iteration %d: %lld ego x %lld opp components%s, %d epochs at lr "
                "%g under %zu training semantics\n",
@@ -963,7 +964,8 @@ void register_refine_command(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "refine",
       "refine a run's profile by simultaneous gradient play on its components, and solve the "
-      "game of the populations and the refined components (docs/fsp.md)");
+      "game of the populations and the refined components (docs/fsp.md); exploit --refined DIR "
+      "checks it, export --refined DIR and eval RUN:refined=DIR play it");
   cmd->add_option("--run", args->run, "run folder")->required();
   cmd->add_option("--iteration", args->iteration,
                   "the averages of iteration k (default: the final averages)")

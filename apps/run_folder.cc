@@ -285,15 +285,23 @@ std::string RefinedFolder::component_path(Role role, size_t c) const {
   return trainers::StlFspProblem::policy_path(dir + "/policies", role, c);
 }
 
-double population_checksum(const std::vector<policies::LstmStack>& ego,
-                           const std::vector<policies::LstmStack>& opp) {
-  double sum = 0;
+PopulationChecksum population_checksum(const std::vector<policies::LstmStack>& ego,
+                                       const std::vector<policies::LstmStack>& opp) {
+  PopulationChecksum c;
   for (const auto* population : {&ego, &opp}) {
     for (const policies::LstmStack& member : *population) {
-      for (const at::Tensor& t : member.parameters()) sum += t.sum().item<double>();
+      for (const at::Tensor& t : member.parameters()) {
+        const at::Tensor d = t.detach().to(at::kDouble);
+        c.sum += d.sum().item<double>();
+        c.magnitude += d.abs().sum().item<double>();
+      }
     }
   }
-  return sum;
+  return c;
+}
+
+bool PopulationChecksum::matches(double recorded) const {
+  return std::abs(recorded - sum) <= 1e-6 * (1 + magnitude);
 }
 
 RefinedFolder RefinedFolder::open(const RunFolder& run, const std::string& dir,
@@ -332,7 +340,7 @@ RefinedFolder RefinedFolder::open(const RunFolder& run, const std::string& dir,
       ego.push_back(run.policy(Role::kEgo, static_cast<int>(i), options));
       opp.push_back(run.policy(Role::kOpp, static_cast<int>(i), options));
     }
-    if (*checksum != population_checksum(ego, opp)) {
+    if (!population_checksum(ego, opp).matches(*checksum)) {
       throw UserError(dir + " refines other populations than " + run.dir + "'s of iteration " +
                       std::to_string(f.iteration) +
                       " (their population_checksum differs): another run?");
@@ -468,10 +476,10 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
       const auto [ego, opp] = read_weights_csv(refined.weights_path());
       weights = role == Role::kEgo ? ego : opp;
       if (weights.size() != refined.slots()) {
-        throw UserError(refined.weights_path() + ": " + std::to_string(weights.size()) +
-                        " slots, but the populations of iteration " +
-                        std::to_string(refined.iteration) + " and the refined components have " +
-                        std::to_string(refined.slots()));
+        throw UserError(
+            what + ": " + refined.weights_path() + ": " + std::to_string(weights.size()) +
+            " slots, but the populations of iteration " + std::to_string(refined.iteration) +
+            " and the refined components have " + std::to_string(refined.slots()));
       }
       for (size_t i = 0; i < refined.population; ++i) {
         parts.push_back(run.policy(role, static_cast<int>(i), options));
@@ -479,9 +487,10 @@ policies::MixturePolicy select_policy(const RunFolder& run, Role role, const Run
       for (size_t c = 0; c < refined.components; ++c) {
         policies::LstmStack component =
             policies::LstmStack::load(refined.component_path(role, c), options);
-        const policies::LstmShape got = component.shape(), want = parts.front().shape();
-        if (component.count() != 1 || got.obs_dim != want.obs_dim ||
-            got.action_dim != want.action_dim || got.hidden != want.hidden) {
+        const policies::LstmStack& member = parts.front();
+        if (component.w.sizes() != member.w.sizes() || component.b.sizes() != member.b.sizes() ||
+            component.head_w.sizes() != member.head_w.sizes() ||
+            component.head_b.sizes() != member.head_b.sizes()) {
           throw UserError(refined.component_path(role, c) + " is not one policy of the shape of " +
                           run.dir + "'s");
         }

@@ -1,5 +1,6 @@
 // Reading an FSP run folder (written by `stlgame fsp`, layout in apps/cmd_fsp.cc) for the
-// commands that use its policies: `export`, `eval` and `br`. Read-only: nothing here
+// commands that use its policies: `export`, `eval`, `br`, `exploit`, `meta-game` and
+// `refine`, and the folders `stlgame refine` writes from a run. Read-only: nothing here
 // writes into the run.
 //
 // A run's policies are named by a selection string:
@@ -111,11 +112,18 @@ struct RefinedFolder {
   static RefinedFolder open(const RunFolder& run, const std::string& dir, const std::string& what);
 };
 
-// The sum of every parameter of both populations, in slot order: what refine.json records
+// The sum of every parameter of both populations (in float64): what refine.json records
 // of the populations it refined (population_checksum), so that a refined profile is never
-// played over another run's (or another iteration's) populations of the same size.
-double population_checksum(const std::vector<policies::LstmStack>& ego,
-                           const std::vector<policies::LstmStack>& opp);
+// played over another run's (or another iteration's) populations of the same size. A
+// recorded sum matches within 1e-6 of the sum of the parameters' magnitudes: summation
+// order, and so round-off, differs between machines and versions (folders of Session 32
+// recorded float32 sums).
+struct PopulationChecksum {
+  double sum = 0, magnitude = 0;
+  bool matches(double recorded) const;
+};
+PopulationChecksum population_checksum(const std::vector<policies::LstmStack>& ego,
+                                       const std::vector<policies::LstmStack>& opp);
 
 struct RunSelection {
   enum class Kind { kAverage, kBestResponse, kBestResponses, kWeights, kRefined };

@@ -9,7 +9,9 @@
 # population_checksum is not the run's). Under --objective exploitability the exploiters
 # are one more component a side, which exploit --refined loads. `export --refined` writes
 # the weights.csv mixture of the members and components, and `eval RUN:refined=DIR` plays
-# it as the exported files do. A refused refine writes nothing.
+# it as the exported files do, and `br --against refined=DIR` answers it. The run is in
+# float64, so that the two ways of playing agree to round-off. A refused refine writes
+# nothing.
 # Usage: refine_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -17,7 +19,7 @@ scenario=$2
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$bin" --threads 1 fsp --scenario "$scenario" --init 1 --iterations 3 --epochs 10 --restarts 2 \
-  --keep-restarts 2 --averaging nash --seed 5 --hidden 8 --plot-samples 0 --no-plots \
+  --keep-restarts 2 --averaging nash --seed 5 --hidden 8 --dtype float64 --plot-samples 0 --no-plots \
   --out "$tmp/run" >/dev/null 2>"$tmp/fsp.log" || { cat "$tmp/fsp.log"; exit 1; }
 "$bin" --threads 1 refine --run "$tmp/run" --iteration 2 --epochs 4 --out "$tmp/ref" \
   >"$tmp/ref.txt" 2>"$tmp/ref.log" || { cat "$tmp/ref.log"; exit 1; }
@@ -39,9 +41,14 @@ done
 "$bin" --threads 1 eval --scenario "$scenario" --init 1 --ego "$tmp/ref_ego.pt" --opp "$tmp/ref_opp.pt" \
   --episodes 24 --opp-noise 0.1 --seed 3 --out "$tmp/eval_pt.json" >/dev/null 2>"$tmp/eval.log" ||
   { cat "$tmp/eval.log"; exit 1; }
+# a BR against the refined profile trains against its mixture (the log names it)
+"$bin" --threads 1 br --run "$tmp/run" --role opp --against "refined=$tmp/ref" --epochs 2 --restarts 1 \
+  --out "$tmp/br_ref.pt" >"$tmp/br.txt" 2>"$tmp/br.log" || { cat "$tmp/br.log"; exit 1; }
 "$bin" --threads 1 meta-game --run "$tmp/run" --iteration 2 --out "$tmp/meta2.csv" >/dev/null 2>&1 ||
   { echo "FAIL meta-game"; exit 1; }
 fail=0
+grep -q "the refined profile of $tmp/ref" "$tmp/br.txt" ||
+  { echo "FAIL br --against refined=DIR does not say what it answered: $(cat "$tmp/br.txt")"; fail=1; }
 grep -q "the refined components" "$tmp/exploit.log" ||
   { echo "FAIL exploit --refined does not say what it checks: $(cat "$tmp/exploit.log")"; fail=1; }
 # a second refine into the same folder is refused, and leaves it as it was
@@ -94,7 +101,7 @@ def game(path):  # header "ego_slot,0,1,...", then per row its slot and payoffs
     return [[float(x) for x in r[1:]] for r in list(csv.reader(open(path)))[1:]]
 a = game(f"{tmp}/ref/union_game.csv")
 meta = game(f"{tmp}/meta2.csv")
-# (in other batches than the run's, so equal to float32 round-off)
+# (in other batches than the run's, so equal to round-off)
 if len(a) != n + len(slots) or any(abs(x - y) > 1e-5 for i in range(n) for x, y in zip(a[i][:n], meta[i])):
     print(f"FAIL union_game.csv: {len(a)} rows, or its populations' block is not meta-game's"); ok = False
 value = sum(we[i] * a[i][j] * wo[j] for i in range(len(a)) for j in range(len(a)))
@@ -142,8 +149,8 @@ for role, w in (("ego", we), ("opp", wo)):
 if not any(s >= n for s in range(len(we)) if we[s] > 0) and not any(s >= n for s in range(len(wo)) if wo[s] > 0):
     print("FAIL weights.csv plays no refined component: export --refined is not checked on one"); ok = False
 ed, ep = json.load(open(f"{tmp}/eval_dir.json")), json.load(open(f"{tmp}/eval_pt.json"))
-# (the exported module steps in TorchScript, the framework in its fused kernels: 1e-6, as
-# the TorchScript tests allow)
+# (a float64 run: the exported module steps in TorchScript, the framework in its fused
+# kernels, so they agree to round-off; 1e-6, as the TorchScript tests allow)
 if (any(abs(ed[key] - ep[key]) > 1e-6 for key in ("rho_mean", "rho_std", "rho_min", "rho_max"))
         or ed["episodes"] != 24 or ep["episodes"] != 24 or ed["satisfaction_rate"] != ep["satisfaction_rate"]):
     print(f"FAIL eval RUN:refined=DIR: rho_mean {ed['rho_mean']}, "
