@@ -620,10 +620,12 @@ void run_meta_game(const MetaGameArgs& args) {
   // iteration k (unless the run stepped toward it, --nash-step, or used the entropy-
   // regularized equilibrium below, --nash-entropy-gap).
   const trainers::ZeroSumSolution s = trainers::restricted_nash(a, n, n, equilibria, k);
+  // (the tolerance is above 1e-9 x the range when the LP merged near-duplicate members)
   std::printf(
-      "restricted Nash%s: value %.6f, support ego %zu, opp %zu\n",
+      "restricted Nash%s: value %.6f, support ego %zu, opp %zu, certified to %.2g\n",
       equilibria == 1 ? "" : (" (mean of " + std::to_string(s.equilibria) + " equilibria)").c_str(),
-      s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size());
+      s.value, trainers::played_members(s.row).size(), trainers::played_members(s.col).size(),
+      s.tolerance);
   // The entropy-regularized equilibrium that gives up --entropy-gap against the
   // population's own members: a hedge that spreads over the near-equilibrium members.
   // When asked for, it is the mixture the lines below and --weights-out are about.
