@@ -1,7 +1,7 @@
 // Commands that write policy files from a run folder:
 //
-//   stlgame export --run DIR --role ego|opp [--iteration k [--tail W] | --br k | --weights F.csv
-//   | --refined R] --out FILE.pt
+//   stlgame export --run DIR --role ego|opp [--iteration k [--tail W | --best-of W] | --br k |
+//   --weights F.csv | --refined R] --out FILE.pt
 //       a run's average (the mean of its last W averages, one of its BRs, a mixture file's
 //       or a `stlgame refine` folder's profile) as a self-contained TorchScript module
 //       (policies/torchscript_policy.h, docs/torchscript.md);
@@ -36,6 +36,7 @@ struct ExportArgs {
   int tail = 1;         // the mean of the last `tail` averages up to the iteration
   std::string weights;  // a mixture file instead of the run's averages
   std::string refined;  // a `stlgame refine` folder of the run: its profile instead
+  int best_of = 0;      // > 0: the best logged of the last `best_of` iterations
 };
 
 void run_export(const ExportArgs& args) {
@@ -53,6 +54,11 @@ void run_export(const ExportArgs& args) {
     sel = parse_run_selection("weights=" + args.weights, flag);
   } else if (!args.refined.empty()) {
     sel = parse_run_selection("refined=" + args.refined, flag);
+  } else if (args.best_of != 0) {
+    const int k = run.best_logged_iteration(args.iteration, args.best_of, "--best-of");
+    std::fprintf(stderr, "[export] iteration %d has the lowest logged exploitability (%.4f)\n", k,
+                 run.state.history[static_cast<size_t>(k)].exploitability);
+    sel = parse_run_selection("avg=" + std::to_string(k), "--best-of");
   } else {
     sel = tail_selection(run, args.iteration, args.tail, "--tail");
   }
@@ -159,6 +165,13 @@ void register_export_command(CLI::App& app) {
   weights->excludes(it)->excludes(br);
   tail->excludes(br)->excludes(weights);
   refined->excludes(it)->excludes(br)->excludes(weights)->excludes(tail);
+  cmd->add_option("--best-of", args->best_of,
+                  "the averages of the iteration with the lowest logged exploitability among "
+                  "the last W up to --iteration (default: up to the last logged)")
+      ->excludes(br)
+      ->excludes(weights)
+      ->excludes(refined)
+      ->excludes(tail);
   cmd->add_option("--out", args->out, "the TorchScript file to write (e.g. nash_ego.pt)")
       ->required();
   cmd->callback([args]() { run_export(*args); });

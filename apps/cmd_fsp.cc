@@ -417,6 +417,7 @@ struct ExploitArgs {
   std::vector<double> temperature;  // LSE temperatures of the fresh BRs; empty: the run's
   std::string weights;              // a mixture file (meta-game --weights-out) instead of the run's
   int tail = 1;                     // the mean of the last `tail` averages up to the iteration
+  int best_of = 0;                  // > 0: the best logged of the last `best_of` iterations
   std::string refined;              // a `stlgame refine` folder: its profile instead
   std::string out;
 };
@@ -459,7 +460,18 @@ void run_exploit(const ExploitArgs& args) {
     throw UserError("--iteration " + std::to_string(args.iteration) + ", but " + args.refined +
                     " refines iteration " + std::to_string(source->iteration));
   }
-  const int k = run.iteration(refined ? source->iteration : args.iteration);
+  const int k = refined ? run.iteration(source->iteration)
+                : args.best_of != 0
+                    ? run.best_logged_iteration(args.iteration, args.best_of, "--best-of")
+                    : run.iteration(args.iteration);
+  if (args.best_of != 0) {
+    const int last = args.iteration < 0 ? done - 1 : args.iteration;
+    std::fprintf(stderr,
+                 "[exploit] iteration %d has the lowest logged exploitability (%.4f) of "
+                 "iterations %d..%d (--best-of %d)\n",
+                 k, state.history[static_cast<size_t>(k)].exploitability, last - args.best_of + 1,
+                 last, args.best_of);
+  }
   const size_t slots = refined ? source->slots() : run.population_size(k);
   const std::string out = !args.out.empty() ? args.out
                           : refined         ? args.refined + "/exploit.json"
@@ -536,6 +548,7 @@ void run_exploit(const ExploitArgs& args) {
   j["weights"] = weights_file.empty() ? nlohmann::json(nullptr) : nlohmann::json(weights_file);
   j["refined"] = refined ? nlohmann::json(args.refined) : nlohmann::json(nullptr);
   j["tail"] = args.tail;
+  j["best_of"] = args.best_of;     // > 0: k was the best logged of that many iterations
   j["ego_weights"] = ego_weights;  // the mixtures the BRs answered, one weight per slot
   j["opp_weights"] = opp_weights;
   // Which restart each BR kept: below population_members a seeded one, else from scratch.
@@ -952,9 +965,17 @@ void register_exploit_command(CLI::App& app) {
                   "iterations k-9..k) instead of the averages of iteration k alone")
       ->capture_default_str()
       ->excludes(weights);
-  cmd->add_option("--refined", args->refined,
-                  "check a `stlgame refine` folder's profile (its weights.csv, or --weights "
-                  "over the iteration's populations and its components) instead");
+  CLI::Option* refined =
+      cmd->add_option("--refined", args->refined,
+                      "check a `stlgame refine` folder's profile (its weights.csv, or --weights "
+                      "over the iteration's populations and its components) instead");
+  cmd->add_option("--best-of", args->best_of,
+                  "check the averages of the iteration with the lowest logged exploitability "
+                  "among the last W up to --iteration (default: up to the last logged, the "
+                  "final averages being never answered in the run)")
+      ->excludes(weights)
+      ->excludes(refined)
+      ->excludes("--tail");
   cmd->add_option("--out", args->out,
                   "JSON result (default RUN/exploit_K.json; with --tail W, "
                   "RUN/exploit_K_tailW.json; with --refined DIR, DIR/exploit.json)");

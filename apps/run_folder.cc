@@ -214,6 +214,31 @@ int RunFolder::iteration(int requested) const {
   return k;
 }
 
+int RunFolder::best_logged_iteration(int last, int window, const std::string& flag) const {
+  if (done() == 0) throw UserError(flag + ": the run '" + dir + "' has logged no iteration yet");
+  const int end = last < 0 ? done() - 1 : last;
+  if (end >= done()) {
+    throw UserError(
+        flag + ": iteration " + std::to_string(end) + " has no logged exploitability (" +
+        (end == done() ? "its averages are the run's final ones, which no BR of the run "
+                         "answered"
+                       : "the run has " + std::to_string(done()) + " finished iterations") +
+        "); the last logged is " + std::to_string(done() - 1));
+  }
+  if (window < 1 || window > end + 1) {
+    throw UserError(flag + " " + std::to_string(window) + " must be in 1.." +
+                    std::to_string(end + 1) + " (the logged iterations 0.." + std::to_string(end) +
+                    ")");
+  }
+  int best = end;
+  for (int k = end; k > end - window; --k) {
+    const trainers::IterationSummary& s = state.history[static_cast<size_t>(k)];
+    STLGAME_CHECK(s.iteration == k, "the log holds one entry per iteration, in order");
+    if (s.exploitability <= state.history[static_cast<size_t>(best)].exploitability) best = k;
+  }
+  return best;
+}
+
 size_t RunFolder::population_size(int k) const {
   return trainers::population_size(k, static_cast<size_t>(config.keep_restarts));
 }

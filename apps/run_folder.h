@@ -80,6 +80,12 @@ struct RunFolder {
   // The iteration a command's --iteration names: `requested` (-1: the final averages,
   // done()); UserError if it is past the finished iterations.
   int iteration(int requested) const;
+  // Of the `window` iterations ending at `last` (-1: the last the run logged, done() - 1),
+  // the one whose averages have the lowest logged exploitability (exploitability.csv: the
+  // run's own BRs against them), the earliest on ties: the run's best iterate by its own
+  // estimate, which no check took part in choosing. UserError naming `flag` if the final
+  // averages (never answered in the run) are asked for, or unless 1 <= window <= last + 1.
+  int best_logged_iteration(int last, int window, const std::string& flag) const;
 
   // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k
   // answered, as logged in state.json (k = done: the final averages). State files from

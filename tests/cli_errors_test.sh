@@ -248,6 +248,12 @@ expect_error exploit_refined_run "$tmp/ref1 refines iteration 2, but $tmp/run_te
 printf 'slot,ego,opp\n0,0.5,0.5\n1,0.5,0.5\n2,0,0\n' >"$tmp/w_good3.csv"
 expect_error exploit_refined_weights "3 slots, but the populations of iteration 2 and the refined components have" exploit --run "$tmp/run1" --refined "$tmp/ref1" --weights "$tmp/w_good3.csv"
 ls "$tmp/ref1"/exploit*.json >/dev/null 2>&1 && { echo "FAIL: a refused exploit --refined wrote a result"; fail=1; }
+# --best-of W: the final averages have no logged exploitability; W within the logged ones
+expect_error exploit_best_of_final "--best-of: iteration 2 has no logged exploitability (its averages are the run's final ones" exploit --run "$tmp/run1" --best-of 1 --iteration 2 --out "$tmp/best_x.json"
+expect_error exploit_best_of_window "--best-of 3 must be in 1..2 (the logged iterations 0..1)" exploit --run "$tmp/run1" --best-of 3 --out "$tmp/best_x.json"
+expect_error exploit_best_of_zero "--best-of -1 must be in 1..2" exploit --run "$tmp/run1" --best-of -1 --out "$tmp/best_x.json"
+expect_error export_best_of_br "excludes" export --run "$tmp/run1" --role ego --best-of 2 --br 1 --out "$tmp/best_x.pt"
+[ -e "$tmp/best_x.json" ] || [ -e "$tmp/best_x.pt" ] && { echo "FAIL: a refused --best-of wrote a file"; fail=1; }
 # export --refined / eval DIR:refined=R: the same folder checks, nothing written
 expect_error export_refined_missing "--refined $tmp: no refine.json (not a refine folder)" export --run "$tmp/run1" --role ego --refined "$tmp" --out "$tmp/ref_x.pt"
 expect_error export_refined_run "$tmp/ref1 refines iteration 2, but $tmp/run_temps has 1 finished iterations: another run?" export --run "$tmp/run_temps" --role ego --refined "$tmp/ref1" --out "$tmp/ref_x.pt"

@@ -10,7 +10,8 @@
 # equilibria as its averages, and meta-game finds the same ones. `exploit --tail 2` checks
 # the mean of the last two averages and records it, and `export --tail` and `eval
 # RUN:avg=I-J` select that mean. `meta-game --entropy-gap` writes an entropy-regularized
-# equilibrium whose gap in the game's CSV is the one it prints.
+# equilibrium whose gap in the game's CSV is the one it prints. `exploit --best-of W` and
+# `export --best-of W` take the iteration of the lowest logged exploitability of the last W.
 # Usage: meta_game_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -21,6 +22,12 @@ trap 'rm -rf "$tmp"' EXIT
   --keep-restarts 2 --averaging nash --seed 5 --hidden 8 --plot-samples 0 --no-plots \
   --out "$tmp/run" >/dev/null 2>"$tmp/fsp.log" || { cat "$tmp/fsp.log"; exit 1; }
 fail=0
+# --best-of 2: the iteration of the lowest logged exploitability among 1 and 2, for exploit and
+# export alike (checked against exploitability.csv below)
+"$bin" --threads 1 exploit --run "$tmp/run" --best-of 2 --epochs 1 --restarts 1 \
+  --out "$tmp/best.json" >/dev/null 2>"$tmp/best.log" || { cat "$tmp/best.log"; exit 1; }
+"$bin" --threads 1 export --run "$tmp/run" --role ego --best-of 2 --out "$tmp/best.pt" \
+  >"$tmp/best_export.txt" 2>&1 || { cat "$tmp/best_export.txt"; exit 1; }
 for k in 0 2 3; do
   "$bin" --threads 1 meta-game --run "$tmp/run" --iteration $k >"$tmp/out$k.txt" 2>"$tmp/err$k.txt" ||
     { cat "$tmp/err$k.txt"; exit 1; }
@@ -215,6 +222,15 @@ if [float(r[1]) for r in w3] != history3[1]["ego_average"] or [float(r[2]) for r
     print("FAIL --nash-equilibria 3: meta-game's weights are not the run's averages of iteration 1"); ok = False
 if not m3 or abs(float(m3.group(1)) - history3[1]["average_value"]) > 1e-5:
     print(f"FAIL --nash-equilibria 3: value {m3 and m3.group(1)}, logged {history3[1]['average_value']}"); ok = False
+# --best-of 2 (the run logged iterations 0..2): the lower of iterations 1 and 2
+rows = list(csv.DictReader(open(f"{tmp}/run/exploitability.csv")))
+logged = {int(r["iteration"]): float(r["exploitability"]) for r in rows}
+want = 1 if logged[1] < logged[2] else 2
+best = json.load(open(f"{tmp}/best.json"))
+if best["iteration"] != want or best["best_of"] != 2 or abs(best["logged_exploitability"] - logged[want]) > 1e-6:
+    print(f"FAIL exploit --best-of 2: iteration {best['iteration']}, want {want} (logged {logged})"); ok = False
+if f"avg={want} " not in open(f"{tmp}/best_export.txt").read():
+    print(f"FAIL export --best-of 2 does not export avg={want}: {open(f'{tmp}/best_export.txt').read()}"); ok = False
 sys.exit(0 if ok else 1)
 PY
 exit $fail
