@@ -153,6 +153,18 @@ fi
 expect_error exploitability_table_check_refined_mix "checked different mixtures" \
   "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check refined_2/exploit.json \
   --check exploit_final.json
+# --check of `exploit --best-of 2`: iteration 1 (logged 0.5 against 1.0) is the one it must
+# have checked, and the cell says so; a best-of check of iteration 0 is refused
+echo '{"iteration": 1, "exploitability": 0.6, "gain_ego": 0.2, "gain_opp": 0.4, "best_of": 2}' \
+  > "$tmp/stale/exploit_best.json"
+if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_best.json \
+     > "$tmp/out" 2>&1 || ! grep -qF "| 0.600 (0.200, 0.400) at 1 |" "$tmp/out"; then
+  echo "FAIL exploitability_table_check_best_of:"; cat "$tmp/out"; fail=1
+fi
+echo '{"iteration": 0, "exploitability": 0.6, "gain_ego": 0.2, "gain_opp": 0.4, "best_of": 2}' \
+  > "$tmp/stale/exploit_best.json"
+expect_error exploitability_table_check_best_of_wrong "the lowest logged of the run's last 2 is 1" \
+  "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --check exploit_best.json
 # --windows: the mean E per window (iterations 0-1 of a 2-iteration run: 1.0 and 0.5).
 if ! "$py" "$src/benchmarks/exploitability_table.py" "$tmp/stale" --windows 2 > "$tmp/out" 2>&1 ||
    ! grep -qF "| $tmp/stale | 0.750 |" "$tmp/out" || ! grep -qF "| mean | 0.750 |" "$tmp/out"; then
