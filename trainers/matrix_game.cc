@@ -509,7 +509,7 @@ Vertex robust_vertex(const RowMajorMap& payoff, LpScope scope) {
   }
   std::optional<Vertex> merged = merged_vertex(payoff, kMergeTol, scope);
   const auto what = [&]() {
-    char game[128];
+    char game[192];
     std::snprintf(game, sizeof game,
                   "the LP of a %lld x %lld game (payoff range %.3g) fails only on near-duplicate "
                   "strategies, which merge: ",
