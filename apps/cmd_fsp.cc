@@ -460,17 +460,16 @@ void run_exploit(const ExploitArgs& args) {
     throw UserError("--iteration " + std::to_string(args.iteration) + ", but " + args.refined +
                     " refines iteration " + std::to_string(source->iteration));
   }
-  const int k = refined ? run.iteration(source->iteration)
-                : args.best_of != 0
-                    ? run.best_logged_iteration(args.iteration, args.best_of, "--best-of")
-                    : run.iteration(args.iteration);
-  if (args.best_of != 0) {
-    const int last = args.iteration < 0 ? done - 1 : args.iteration;
-    std::fprintf(stderr,
-                 "[exploit] iteration %d has the lowest logged exploitability (%.4f) of "
-                 "iterations %d..%d (--best-of %d)\n",
-                 k, state.history[static_cast<size_t>(k)].exploitability, last - args.best_of + 1,
-                 last, args.best_of);
+  int k = 0;
+  if (refined) {
+    k = run.iteration(source->iteration);
+  } else if (args.best_of != 0) {
+    const RunFolder::BestIterate best =
+        run.best_logged_iteration(args.iteration, args.best_of, "--best-of");
+    std::fprintf(stderr, "[exploit] %s (--best-of %d)\n", best.describe().c_str(), args.best_of);
+    k = best.iteration;
+  } else {
+    k = run.iteration(args.iteration);
   }
   const size_t slots = refined ? source->slots() : run.population_size(k);
   const std::string out = !args.out.empty() ? args.out

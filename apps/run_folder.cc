@@ -214,7 +214,16 @@ int RunFolder::iteration(int requested) const {
   return k;
 }
 
-int RunFolder::best_logged_iteration(int last, int window, const std::string& flag) const {
+std::string RunFolder::BestIterate::describe() const {
+  char text[160];
+  std::snprintf(text, sizeof text,
+                "iteration %d has the lowest logged exploitability (%.4f) of iterations %d..%d",
+                iteration, logged, first, last);
+  return text;
+}
+
+RunFolder::BestIterate RunFolder::best_logged_iteration(int last, int window,
+                                                        const std::string& flag) const {
   if (done() == 0) throw UserError(flag + ": the run '" + dir + "' has logged no iteration yet");
   const int end = last < 0 ? done() - 1 : last;
   if (end >= done()) {
@@ -236,7 +245,7 @@ int RunFolder::best_logged_iteration(int last, int window, const std::string& fl
     STLGAME_CHECK(s.iteration == k, "the log holds one entry per iteration, in order");
     if (s.exploitability <= state.history[static_cast<size_t>(best)].exploitability) best = k;
   }
-  return best;
+  return {best, end - window + 1, end, state.history[static_cast<size_t>(best)].exploitability};
 }
 
 size_t RunFolder::population_size(int k) const {

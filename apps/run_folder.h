@@ -85,7 +85,13 @@ struct RunFolder {
   // run's own BRs against them), the earliest on ties: the run's best iterate by its own
   // estimate, which no check took part in choosing. UserError naming `flag` if the final
   // averages (never answered in the run) are asked for, or unless 1 <= window <= last + 1.
-  int best_logged_iteration(int last, int window, const std::string& flag) const;
+  struct BestIterate {
+    int iteration = 0;             // the chosen one
+    int first = 0, last = 0;       // the window it was chosen from
+    double logged = 0;             // its logged exploitability
+    std::string describe() const;  // for the commands' logs
+  };
+  BestIterate best_logged_iteration(int last, int window, const std::string& flag) const;
 
   // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k
   // answered, as logged in state.json (k = done: the final averages). State files from
