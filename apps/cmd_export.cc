@@ -55,8 +55,7 @@ void run_export(const ExportArgs& args) {
   } else if (!args.refined.empty()) {
     sel = parse_run_selection("refined=" + args.refined, flag);
   } else if (args.best_of != 0) {
-    const RunFolder::BestIterate best =
-        run.best_logged_iteration(args.iteration, args.best_of, "--best-of");
+    const BestIterate best = run.best_logged_iteration(args.iteration, args.best_of, "--best-of");
     std::fprintf(stderr, "[export] %s (--best-of %d)\n", best.describe().c_str(), args.best_of);
     sel = parse_run_selection("avg=" + std::to_string(best.iteration), "--best-of");
   } else {

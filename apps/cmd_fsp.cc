@@ -6,7 +6,7 @@
 //                          (and with --keep-restarts N its N-1 runners-up, the slots after it)
 //   RUN/state.json         mixture weights and the per-iteration log (what --resume reads)
 //   RUN/exploitability.csv one row per iteration
-//   RUN/summary.json       final numbers
+//   RUN/summary.json       final numbers, and the best iterate of the last 10 logged
 //   RUN/trajectories.csv   sampled trajectories of the current average profile (the
 //                          components are population indices: policies/ROLE_NNN.pt)
 //   RUN/training/ROLE_NNN.csv  the training log of each BR (per epoch, or per PPO update)
@@ -184,6 +184,13 @@ void write_summary(const std::string& dir, const FspConfig& config, const traine
     for (const auto& s : state.history) total += s.simulated_steps, wall += s.wall_seconds;
     j["total_simulated_steps"] = total;
     j["total_wall_seconds"] = wall;
+    const int window = std::min(kDeployWindow, static_cast<int>(state.history.size()));
+    const BestIterate best = best_logged_iterate(state.history, -1, window, "summary", dir);
+    j["best_logged_iterate"] = {{"iteration", best.iteration},
+                                {"logged_exploitability", best.logged},
+                                {"first", best.first},
+                                {"last", best.last},
+                                {"best_of", window}};
   }
   j["ego_weights"] = state.ego_weights;
   j["opp_weights"] = state.opp_weights;
@@ -394,6 +401,13 @@ void run_fsp(FspArgs args) {
   if (!state.history.empty()) {
     std::printf("final exploitability: %.4f after %zu iterations\n",
                 state.history.back().exploitability, state.history.size());
+    // The iterate to deploy (docs/fsp.md, "The run's best iterate"), as summary.json has it.
+    const int window = std::min(kDeployWindow, static_cast<int>(state.history.size()));
+    const BestIterate best = best_logged_iterate(state.history, -1, window, "summary", dir);
+    std::printf(
+        "best iterate: %s; deploy it with stlgame export --run %s --role ego --best-of %d "
+        "--out ego.pt (and --role opp)\n",
+        best.describe().c_str(), dir.c_str(), window);
   }
   if (args.plots) {
     std::printf("plots: %s/exploitability.png", dir.c_str());
@@ -464,8 +478,7 @@ void run_exploit(const ExploitArgs& args) {
   if (refined) {
     k = run.iteration(source->iteration);
   } else if (args.best_of != 0) {
-    const RunFolder::BestIterate best =
-        run.best_logged_iteration(args.iteration, args.best_of, "--best-of");
+    const BestIterate best = run.best_logged_iteration(args.iteration, args.best_of, "--best-of");
     std::fprintf(stderr, "[exploit] %s (--best-of %d)\n", best.describe().c_str(), args.best_of);
     k = best.iteration;
   } else {

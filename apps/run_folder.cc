@@ -214,7 +214,7 @@ int RunFolder::iteration(int requested) const {
   return k;
 }
 
-std::string RunFolder::BestIterate::describe() const {
+std::string BestIterate::describe() const {
   char text[160];
   std::snprintf(text, sizeof text,
                 "iteration %d has the lowest logged exploitability (%.4f) of iterations %d..%d",
@@ -222,17 +222,18 @@ std::string RunFolder::BestIterate::describe() const {
   return text;
 }
 
-RunFolder::BestIterate RunFolder::best_logged_iteration(int last, int window,
-                                                        const std::string& flag) const {
-  if (done() == 0) throw UserError(flag + ": the run '" + dir + "' has logged no iteration yet");
-  const int end = last < 0 ? done() - 1 : last;
-  if (end >= done()) {
-    throw UserError(
-        flag + ": iteration " + std::to_string(end) + " has no logged exploitability (" +
-        (end == done() ? "its averages are the run's final ones, which no BR of the run "
-                         "answered"
-                       : "the run has " + std::to_string(done()) + " finished iterations") +
-        "); the last logged is " + std::to_string(done() - 1));
+BestIterate best_logged_iterate(const std::vector<trainers::IterationSummary>& history, int last,
+                                int window, const std::string& flag, const std::string& dir) {
+  const int done = static_cast<int>(history.size());
+  if (done == 0) throw UserError(flag + ": the run '" + dir + "' has logged no iteration yet");
+  const int end = last < 0 ? done - 1 : last;
+  if (end >= done) {
+    throw UserError(flag + ": iteration " + std::to_string(end) +
+                    " has no logged exploitability (" +
+                    (end == done ? "its averages are the run's final ones, which no BR of the run "
+                                   "answered"
+                                 : "the run has " + std::to_string(done) + " finished iterations") +
+                    "); the last logged is " + std::to_string(done - 1));
   }
   if (window < 1 || window > end + 1) {
     throw UserError(flag + " " + std::to_string(window) + " must be in 1.." +
@@ -241,11 +242,15 @@ RunFolder::BestIterate RunFolder::best_logged_iteration(int last, int window,
   }
   int best = end;
   for (int k = end; k > end - window; --k) {
-    const trainers::IterationSummary& s = state.history[static_cast<size_t>(k)];
+    const trainers::IterationSummary& s = history[static_cast<size_t>(k)];
     STLGAME_CHECK(s.iteration == k, "the log holds one entry per iteration, in order");
-    if (s.exploitability <= state.history[static_cast<size_t>(best)].exploitability) best = k;
+    if (s.exploitability <= history[static_cast<size_t>(best)].exploitability) best = k;
   }
-  return {best, end - window + 1, end, state.history[static_cast<size_t>(best)].exploitability};
+  return {best, end - window + 1, end, history[static_cast<size_t>(best)].exploitability};
+}
+
+BestIterate RunFolder::best_logged_iteration(int last, int window, const std::string& flag) const {
+  return best_logged_iterate(state.history, last, window, flag, dir);
 }
 
 size_t RunFolder::population_size(int k) const {

@@ -59,6 +59,25 @@ trainers::FspState read_state(const std::string& dir, size_t members_per_iterati
 // One iteration's log entry as JSON (state.json, summary.json, exploit results).
 nlohmann::json summary_json(const trainers::IterationSummary& s);
 
+// A run's best iterate by its own estimate: of the `window` logged iterations ending at
+// `last` (-1: the last logged, history.size() - 1), the one whose averages have the lowest
+// logged exploitability (exploitability.csv: the run's own BRs against them), the earliest
+// on ties. No check takes part in choosing it. `history` is the run's log, one entry per
+// iteration in order. UserError naming `flag` and the run folder `dir` if the final
+// averages (never answered in the run) are asked for, or unless 1 <= window <= last + 1.
+struct BestIterate {
+  int iteration = 0;             // the chosen one
+  int first = 0, last = 0;       // the window it was chosen from
+  double logged = 0;             // its logged exploitability
+  std::string describe() const;  // for the commands' logs
+};
+BestIterate best_logged_iterate(const std::vector<trainers::IterationSummary>& history, int last,
+                                int window, const std::string& flag, const std::string& dir);
+
+// The window `stlgame fsp` reports its best iterate over (summary.json, and the command to
+// deploy it): docs/fsp.md, "The run's best iterate".
+constexpr int kDeployWindow = 10;
+
 struct RunFolder {
   std::string dir;
   FspConfig config;         // RUN/config.yaml, read strictly and validated
@@ -80,17 +99,7 @@ struct RunFolder {
   // The iteration a command's --iteration names: `requested` (-1: the final averages,
   // done()); UserError if it is past the finished iterations.
   int iteration(int requested) const;
-  // Of the `window` iterations ending at `last` (-1: the last the run logged, done() - 1),
-  // the one whose averages have the lowest logged exploitability (exploitability.csv: the
-  // run's own BRs against them), the earliest on ties: the run's best iterate by its own
-  // estimate, which no check took part in choosing. UserError naming `flag` if the final
-  // averages (never answered in the run) are asked for, or unless 1 <= window <= last + 1.
-  struct BestIterate {
-    int iteration = 0;             // the chosen one
-    int first = 0, last = 0;       // the window it was chosen from
-    double logged = 0;             // its logged exploitability
-    std::string describe() const;  // for the commands' logs
-  };
+  // best_logged_iterate (below) over this run's log.
   BestIterate best_logged_iteration(int last, int window, const std::string& flag) const;
 
   // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k

@@ -11,7 +11,8 @@
 # the mean of the last two averages and records it, and `export --tail` and `eval
 # RUN:avg=I-J` select that mean. `meta-game --entropy-gap` writes an entropy-regularized
 # equilibrium whose gap in the game's CSV is the one it prints. `exploit --best-of W` and
-# `export --best-of W` take the iteration of the lowest logged exploitability of the last W.
+# `export --best-of W` take the iteration of the lowest logged exploitability of the last W,
+# and fsp names that of the last min(10, done) in summary.json and in its last lines.
 # Usage: meta_game_test.sh STLGAME SCENARIO
 set -u
 bin=$1
@@ -20,7 +21,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$bin" --threads 1 fsp --scenario "$scenario" --init 1 --iterations 3 --epochs 10 --restarts 2 \
   --keep-restarts 2 --averaging nash --seed 5 --hidden 8 --plot-samples 0 --no-plots \
-  --out "$tmp/run" >/dev/null 2>"$tmp/fsp.log" || { cat "$tmp/fsp.log"; exit 1; }
+  --out "$tmp/run" >"$tmp/fsp.out" 2>"$tmp/fsp.log" || { cat "$tmp/fsp.log"; exit 1; }
 fail=0
 # --best-of 2: the iteration of the lowest logged exploitability among 1 and 2, for exploit and
 # export alike (checked against exploitability.csv below)
@@ -225,12 +226,22 @@ if not m3 or abs(float(m3.group(1)) - history3[1]["average_value"]) > 1e-5:
 # --best-of 2 (the run logged iterations 0..2): the lower of iterations 1 and 2
 rows = list(csv.DictReader(open(f"{tmp}/run/exploitability.csv")))
 logged = {int(r["iteration"]): float(r["exploitability"]) for r in rows}
-want = 1 if logged[1] < logged[2] else 2
+want = 1 if logged[1] <= logged[2] else 2  # the earliest on ties
 best = json.load(open(f"{tmp}/best.json"))
 if best["iteration"] != want or best["best_of"] != 2 or abs(best["logged_exploitability"] - logged[want]) > 1e-6:
     print(f"FAIL exploit --best-of 2: iteration {best['iteration']}, want {want} (logged {logged})"); ok = False
 if f"avg={want} " not in open(f"{tmp}/best_export.txt").read():
     print(f"FAIL export --best-of 2 does not export avg={want}: {open(f'{tmp}/best_export.txt').read()}"); ok = False
+# summary.json and fsp's last lines: the best iterate of the last min(10, 3) logged, 0..2
+want_all = min(range(3), key=lambda k: (logged[k], k))
+summary = json.load(open(f"{tmp}/run/summary.json"))["best_logged_iterate"]
+if (summary["iteration"], summary["first"], summary["last"], summary["best_of"]) != (want_all, 0, 2, 3) \
+        or abs(summary["logged_exploitability"] - logged[want_all]) > 1e-6:
+    print(f"FAIL summary.json best_logged_iterate {summary}, want iteration {want_all} of 0..2 (logged {logged})"); ok = False
+fsp_out = open(f"{tmp}/fsp.out").read()
+if f"best iterate: iteration {want_all} has the lowest logged exploitability" not in fsp_out \
+        or "--best-of 3 --out ego.pt" not in fsp_out:
+    print(f"FAIL fsp does not name the best iterate {want_all} and its export command: {fsp_out}"); ok = False
 sys.exit(0 if ok else 1)
 PY
 exit $fail
