@@ -167,6 +167,13 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   io::write_file_atomic(dir + "/trajectories.csv", out.str());
 }
 
+// The iterate to deploy (docs/fsp.md, "The run's best iterate"): the best logged of the
+// last kDeployWindow iterations (all of them in a shorter run). Needs a logged iteration.
+BestIterate deploy_iterate(const std::string& dir, const trainers::FspState& state) {
+  const int window = std::min(kDeployWindow, static_cast<int>(state.history.size()));
+  return best_logged_iterate(state.history, -1, window, "summary", dir);
+}
+
 void write_summary(const std::string& dir, const FspConfig& config, const trainers::FspState& state,
                    double seconds) {
   nlohmann::json j;
@@ -184,13 +191,12 @@ void write_summary(const std::string& dir, const FspConfig& config, const traine
     for (const auto& s : state.history) total += s.simulated_steps, wall += s.wall_seconds;
     j["total_simulated_steps"] = total;
     j["total_wall_seconds"] = wall;
-    const int window = std::min(kDeployWindow, static_cast<int>(state.history.size()));
-    const BestIterate best = best_logged_iterate(state.history, -1, window, "summary", dir);
+    const BestIterate best = deploy_iterate(dir, state);
     j["best_logged_iterate"] = {{"iteration", best.iteration},
                                 {"logged_exploitability", best.logged},
                                 {"first", best.first},
                                 {"last", best.last},
-                                {"best_of", window}};
+                                {"best_of", best.last - best.first + 1}};
   }
   j["ego_weights"] = state.ego_weights;
   j["opp_weights"] = state.opp_weights;
@@ -401,13 +407,11 @@ void run_fsp(FspArgs args) {
   if (!state.history.empty()) {
     std::printf("final exploitability: %.4f after %zu iterations\n",
                 state.history.back().exploitability, state.history.size());
-    // The iterate to deploy (docs/fsp.md, "The run's best iterate"), as summary.json has it.
-    const int window = std::min(kDeployWindow, static_cast<int>(state.history.size()));
-    const BestIterate best = best_logged_iterate(state.history, -1, window, "summary", dir);
+    const BestIterate best = deploy_iterate(dir, state);  // as summary.json has it
     std::printf(
         "best iterate: %s; deploy it with stlgame export --run %s --role ego --best-of %d "
         "--out ego.pt (and --role opp)\n",
-        best.describe().c_str(), dir.c_str(), window);
+        best.describe().c_str(), dir.c_str(), best.last - best.first + 1);
   }
   if (args.plots) {
     std::printf("plots: %s/exploitability.png", dir.c_str());
