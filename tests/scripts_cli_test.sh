@@ -325,5 +325,48 @@ expect_error make_pursuer_missing "cannot read $tmp/nope.yaml" \
   "$py" "$src/scripts/make_pursuer.py" "$tmp/nope.yaml" "$tmp/out.pt"
 [ -e "$tmp/out.pt" ] && { echo "FAIL make_pursuer: wrote $tmp/out.pt on bad input"; fail=1; }
 
+# exploitability_experiment.sh with a stand-in binary (STLGAME) that records what it is
+# asked: a run extended from 2 to 4 iterations is checked again, the check of 2 is kept
+# beside the new one, and PLOT=0 ends before the figure.
+mkdir -p "$tmp/exp/benchmarks" "$tmp/exp/scripts"
+cp "$src/benchmarks/exploitability_experiment.sh" "$tmp/exp/benchmarks/"
+cp "$src/scripts/help.sh" "$tmp/exp/scripts/"
+cat > "$tmp/exp/fake_stlgame" <<'FAKE'
+#!/usr/bin/env bash
+cmd=$1; shift
+while [ $# -gt 0 ]; do
+  case $1 in
+    --out) out=$2; shift ;;
+    --resume|--run) dir=$2; shift ;;
+    --iterations) iters=$2; shift ;;
+    --population-members) members=$2; shift ;;
+  esac
+  shift
+done
+if [ "$cmd" = fsp ]; then
+  dir=${dir:-$out}
+  mkdir -p "$dir"; touch "$dir/config.yaml"; echo "$iters" > "$dir/iters"
+else
+  printf '{"iteration": %s, "from_population": true, "population_members": %s}\n' \
+    "$(cat "$dir/iters")" "$members" > "$out"
+fi
+echo "$cmd" >> "$(dirname "$0")/calls"
+FAKE
+chmod +x "$tmp/exp/fake_stlgame"
+for n in 2 4 4; do
+  if ! STLGAME="$tmp/exp/fake_stlgame" INITS=0 TAG=t PLOT=0 \
+       bash "$tmp/exp/benchmarks/exploitability_experiment.sh" vehicles "$n" > "$tmp/out" 2>&1; then
+    echo "FAIL exploitability_experiment at $n iterations:"; cat "$tmp/out"; fail=1
+  fi
+done
+run="$tmp/exp/runs/exp-vehicles-grad-t-init0"
+if [ "$(tr '\n' ' ' < "$tmp/exp/calls")" != "fsp exploit fsp exploit fsp " ] ||
+   ! grep -qF '"iteration": 4' "$run/exploit_final.json" ||
+   ! grep -qF '"iteration": 2' "$run/exploit_final_2_m1.json" ||
+   [ -e "$tmp/exp/docs" ]; then
+  echo "FAIL exploitability_experiment keeps earlier checks, skips the plot with PLOT=0:"
+  cat "$tmp/exp/calls"; ls "$run" "$tmp/exp"; fail=1
+fi
+
 [ "$fail" -eq 0 ] && echo "all script command-line checks passed"
 exit "$fail"
