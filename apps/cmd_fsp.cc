@@ -167,7 +167,7 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   io::write_file_atomic(dir + "/trajectories.csv", out.str());
 }
 
-// The iterate to deploy (docs/fsp.md, "The run's best iterate"): the best logged of the
+// The candidate to deploy (docs/fsp.md, "The run's best iterate"): the best logged of the
 // last kDeployWindow iterations (all of them in a shorter run). Needs a logged iteration.
 BestIterate deploy_iterate(const std::string& dir, const trainers::FspState& state) {
   const int window = std::min(kDeployWindow, static_cast<int>(state.history.size()));
@@ -408,10 +408,16 @@ void run_fsp(FspArgs args) {
     std::printf("final exploitability: %.4f after %zu iterations\n",
                 state.history.back().exploitability, state.history.size());
     const BestIterate best = deploy_iterate(dir, state);  // as summary.json has it
+    // A low logged value can also mean that iteration's BRs fell short, so the check
+    // decides between the best iterate and the final averages (docs/fsp.md).
+    const int window = best.last - best.first + 1;
     std::printf(
-        "best iterate: %s; deploy it with stlgame export --run %s --role ego --best-of %d "
-        "--out ego.pt (and --role opp)\n",
-        best.describe().c_str(), dir.c_str(), best.last - best.first + 1);
+        "best iterate: %s\n"
+        "  check it beside the final averages (either can check lower): stlgame exploit --run "
+        "%s --best-of %d, and stlgame exploit --run %s\n"
+        "  export it: stlgame export --run %s --role ego --best-of %d --out ego.pt (and --role "
+        "opp)\n",
+        best.describe().c_str(), dir.c_str(), window, dir.c_str(), dir.c_str(), window);
   }
   if (args.plots) {
     std::printf("plots: %s/exploitability.png", dir.c_str());

@@ -240,8 +240,9 @@ if (summary["iteration"], summary["first"], summary["last"], summary["best_of"])
     print(f"FAIL summary.json best_logged_iterate {summary}, want iteration {want_all} of 0..2 (logged {logged})"); ok = False
 fsp_out = open(f"{tmp}/fsp.out").read()
 if f"best iterate: iteration {want_all} has the lowest logged exploitability" not in fsp_out \
+        or f"stlgame exploit --run {tmp}/run --best-of 3, and stlgame exploit --run {tmp}/run\n" not in fsp_out \
         or "--best-of 3 --out ego.pt" not in fsp_out:
-    print(f"FAIL fsp does not name the best iterate {want_all} and its export command: {fsp_out}"); ok = False
+    print(f"FAIL fsp does not name the best iterate {want_all}, its checks and its export command: {fsp_out}"); ok = False
 sys.exit(0 if ok else 1)
 PY
 exit $fail
