@@ -409,15 +409,22 @@ void run_fsp(FspArgs args) {
                 state.history.back().exploitability, state.history.size());
     const BestIterate best = deploy_iterate(dir, state);  // as summary.json has it
     // A low logged value can also mean that iteration's BRs fell short, so the check
-    // decides between the best iterate and the final averages (docs/fsp.md).
+    // decides between the best iterate and the final averages (docs/fsp.md). The flags
+    // are the three-temperature check the docs' results use, at the run's epochs.
     const int window = best.last - best.first + 1;
+    const std::string flags = "--epochs " + std::to_string(config.epochs) +
+                              " --restarts 4 --from-population --population-members 4"
+                              " --temperature 10,30,100";
+    const char* check = flags.c_str();
     std::printf(
         "best iterate: %s\n"
-        "  check it beside the final averages (either can check lower): stlgame exploit --run "
-        "%s --best-of %d, and stlgame exploit --run %s\n"
+        "  check it beside the final averages (either can check lower):\n"
+        "    stlgame exploit --run %s --best-of %d %s\n"
+        "    stlgame exploit --run %s %s\n"
         "  export it: stlgame export --run %s --role ego --best-of %d --out ego.pt (and --role "
         "opp)\n",
-        best.describe().c_str(), dir.c_str(), window, dir.c_str(), dir.c_str(), window);
+        best.describe().c_str(), dir.c_str(), window, check, dir.c_str(), check, dir.c_str(),
+        window);
   }
   if (args.plots) {
     std::printf("plots: %s/exploitability.png", dir.c_str());

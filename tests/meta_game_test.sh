@@ -232,7 +232,8 @@ if best["iteration"] != want or best["best_of"] != 2 or abs(best["logged_exploit
     print(f"FAIL exploit --best-of 2: iteration {best['iteration']}, want {want} (logged {logged})"); ok = False
 if f"avg={want} " not in open(f"{tmp}/best_export.txt").read():
     print(f"FAIL export --best-of 2 does not export avg={want}: {open(f'{tmp}/best_export.txt').read()}"); ok = False
-# summary.json and fsp's last lines: the best iterate of the last min(10, 3) logged, 0..2
+# summary.json and fsp's last lines: the best iterate of the last min(10, 3) logged, 0..2,
+# and the checks it prints, at the run's 10 epochs
 want_all = min(range(3), key=lambda k: (logged[k], k))
 summary = json.load(open(f"{tmp}/run/summary.json"))["best_logged_iterate"]
 if (summary["iteration"], summary["first"], summary["last"], summary["best_of"]) != (want_all, 0, 2, 3) \
@@ -240,7 +241,8 @@ if (summary["iteration"], summary["first"], summary["last"], summary["best_of"])
     print(f"FAIL summary.json best_logged_iterate {summary}, want iteration {want_all} of 0..2 (logged {logged})"); ok = False
 fsp_out = open(f"{tmp}/fsp.out").read()
 if f"best iterate: iteration {want_all} has the lowest logged exploitability" not in fsp_out \
-        or f"stlgame exploit --run {tmp}/run --best-of 3, and stlgame exploit --run {tmp}/run\n" not in fsp_out \
+        or f"stlgame exploit --run {tmp}/run --best-of 3 --epochs 10 --restarts 4 --from-population" not in fsp_out \
+        or f"stlgame exploit --run {tmp}/run --epochs 10 --restarts 4 --from-population" not in fsp_out \
         or "--best-of 3 --out ego.pt" not in fsp_out:
     print(f"FAIL fsp does not name the best iterate {want_all}, its checks and its export command: {fsp_out}"); ok = False
 sys.exit(0 if ok else 1)

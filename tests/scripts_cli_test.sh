@@ -359,8 +359,22 @@ for n in 2 4 4; do
     echo "FAIL exploitability_experiment at $n iterations:"; cat "$tmp/out"; fail=1
   fi
 done
+# Re-checked at 4 with 2 seeded members, then 1, then 2 again: the last re-check replaces
+# a 1-member check whose kept name (_4_m1) is taken, so the older copy gets a suffix.
+for m in 2 1 2; do
+  STLGAME="$tmp/exp/fake_stlgame" INITS=0 TAG=t PLOT=0 EXPLOIT_MEMBERS=$m \
+    bash "$tmp/exp/benchmarks/exploitability_experiment.sh" vehicles 4 > "$tmp/out" 2>&1 ||
+    { echo "FAIL exploitability_experiment with $m members:"; cat "$tmp/out"; fail=1; }
+done
 run="$tmp/exp/runs/exp-vehicles-grad-t-init0"
-if [ "$(tr '\n' ' ' < "$tmp/exp/calls")" != "fsp exploit fsp exploit fsp " ] ||
+for kept in exploit_final_4_m1.json exploit_final_4_m1.json.~1~ exploit_final_4_m2.json; do
+  [ -f "$run/$kept" ] || { echo "FAIL exploitability_experiment did not keep $kept:"; ls "$run"; fail=1; }
+done
+grep -qF '"population_members": 2' "$run/exploit_final.json" ||
+  { echo "FAIL exploitability_experiment: the last check is not the 2-member one"; fail=1; }
+expect_error exploitability_experiment_plot "PLOT must be 0 or 1, got 'no'" \
+  env STLGAME="$tmp/exp/fake_stlgame" PLOT=no bash "$tmp/exp/benchmarks/exploitability_experiment.sh" vehicles 4
+if [ "$(tr '\n' ' ' < "$tmp/exp/calls")" != "fsp exploit fsp exploit fsp fsp exploit fsp exploit fsp exploit " ] ||
    ! grep -qF '"iteration": 4' "$run/exploit_final.json" ||
    ! grep -qF '"iteration": 2' "$run/exploit_final_2_m1.json" ||
    [ -e "$tmp/exp/docs" ]; then
