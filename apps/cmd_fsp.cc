@@ -196,7 +196,7 @@ void write_summary(const std::string& dir, const FspConfig& config, const traine
                                 {"logged_exploitability", best.logged},
                                 {"first", best.first},
                                 {"last", best.last},
-                                {"best_of", best.last - best.first + 1}};
+                                {"best_of", best.window()}};
   }
   j["ego_weights"] = state.ego_weights;
   j["opp_weights"] = state.opp_weights;
@@ -411,11 +411,9 @@ void run_fsp(FspArgs args) {
     // A low logged value can also mean that iteration's BRs fell short, so the check
     // decides between the best iterate and the final averages (docs/fsp.md). The flags
     // are the three-temperature check the docs' results use, at the run's epochs.
-    const int window = best.last - best.first + 1;
-    const std::string flags = "--epochs " + std::to_string(config.epochs) +
+    const std::string check = "--epochs " + std::to_string(config.epochs) +
                               " --restarts 4 --from-population --population-members 4"
                               " --temperature 10,30,100";
-    const char* check = flags.c_str();
     std::printf(
         "best iterate: %s\n"
         "  check it beside the final averages (either can check lower):\n"
@@ -423,8 +421,8 @@ void run_fsp(FspArgs args) {
         "    stlgame exploit --run %s %s\n"
         "  export it: stlgame export --run %s --role ego --best-of %d --out ego.pt (and --role "
         "opp)\n",
-        best.describe().c_str(), dir.c_str(), window, check, dir.c_str(), check, dir.c_str(),
-        window);
+        best.describe().c_str(), dir.c_str(), best.window(), check.c_str(), dir.c_str(),
+        check.c_str(), dir.c_str(), best.window());
   }
   if (args.plots) {
     std::printf("plots: %s/exploitability.png", dir.c_str());

@@ -66,16 +66,17 @@ nlohmann::json summary_json(const trainers::IterationSummary& s);
 // iteration in order. UserError naming `flag` and the run folder `dir` if the final
 // averages (never answered in the run) are asked for, or unless 1 <= window <= last + 1.
 struct BestIterate {
-  int iteration = 0;             // the chosen one
-  int first = 0, last = 0;       // the window it was chosen from
-  double logged = 0;             // its logged exploitability
-  std::string describe() const;  // for the commands' logs
+  int iteration = 0;                               // the chosen one
+  int first = 0, last = 0;                         // the window it was chosen from
+  double logged = 0;                               // its logged exploitability
+  int window() const { return last - first + 1; }  // its size
+  std::string describe() const;                    // for the commands' logs
 };
 BestIterate best_logged_iterate(const std::vector<trainers::IterationSummary>& history, int last,
                                 int window, const std::string& flag, const std::string& dir);
 
-// The window `stlgame fsp` reports its best iterate over (summary.json, and the command to
-// deploy it): docs/fsp.md, "The run's best iterate".
+// The window `stlgame fsp` reports its best iterate over (summary.json, and the commands
+// that check and export it): docs/fsp.md, "The run's best iterate".
 constexpr int kDeployWindow = 10;
 
 struct RunFolder {
@@ -99,7 +100,7 @@ struct RunFolder {
   // The iteration a command's --iteration names: `requested` (-1: the final averages,
   // done()); UserError if it is past the finished iterations.
   int iteration(int requested) const;
-  // best_logged_iterate (below) over this run's log.
+  // best_logged_iterate (above) over this run's log.
   BestIterate best_logged_iteration(int last, int window, const std::string& flag) const;
 
   // `role`'s average of iteration k (k in 0..done): the weights the BRs of iteration k
