@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 """The Table 1 markdown of benchmarks/table1_experiment.sh: our numbers beside the paper's.
 
-Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1   (prints markdown on stdout)
+Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1 [--fsp-flags="FLAGS"]
+(prints markdown on stdout; FLAGS are the extra `stlgame fsp` flags both runs took, which
+the table names with the runs' command)
 Reads OUT_DIR/{nash,br}_{seen,unseen}.json (written by `stlgame eval`), OUT_DIR/br.log,
 OUT_DIR/times.txt and RUN0/summary.json, RUN1/summary.json.
 """
@@ -24,6 +26,8 @@ def main():
     parser.add_argument("out", type=Path, metavar="OUT_DIR")
     parser.add_argument("iters", type=int, metavar="ITERS")
     parser.add_argument("runs", type=Path, nargs=2, metavar="RUN")
+    parser.add_argument("--fsp-flags", default="", metavar="FLAGS",
+                        help="the extra flags of both `stlgame fsp` runs (default: none)")
     args = parser.parse_args()
     game, out, iters, runs = args.game, args.out, args.iters, args.runs
     needed = [out / f"{p}_{s}.json" for p in ("nash", "br") for s in ("seen", "unseen")]
@@ -58,6 +62,9 @@ def main():
               f"| {100 * o['satisfaction_rate']:.1f}% | {b['rho_mean']:.2f} ± {b['rho_std']:.2f} "
               f"| {100 * b['satisfaction_rate']:.1f}% |")
     print()
+    flags = f" {args.fsp_flags}" if args.fsp_flags else ""
+    print(f"- FSP runs: `stlgame fsp --scenario configs/{game}.yaml --init 0 --iterations {iters} "
+          f"--br grad --seed S --out RUN{flags}` with S = 0 and 1.")
     for seed, run in enumerate(runs):
         s = json.loads((run / "summary.json").read_text())
         f = s.get("final", {})

@@ -2,7 +2,7 @@
 # The paper's Table 1 and Figure 4: the Nash ego against seen and unseen opponents, and a
 # best response to the seen ones against the same. For one game, initial pair 0:
 #
-#   1. FSP, ITERS iterations, defaults, seed 0 (runs/table1-GAME-seed0) and an independent
+#   1. FSP, ITERS iterations, the extra flags (or the defaults), seed 0 (runs/table1-GAME-seed0) and an independent
 #      run with seed 1 (runs/table1-GAME-seed1); resumed if they exist.
 #   2. Seen opponents: the opponent BRs of the first half of run 0 (policies 1..ITERS/2).
 #      Unseen: the later opponent BRs of run 0 (ITERS/2+1..ITERS), every opponent BR of
@@ -17,7 +17,8 @@
 #
 # Usage: benchmarks/table1_experiment.sh GAME [ITERS] [extra fsp flags...]
 #   GAME: vehicles | drones. ITERS defaults to the paper's (50 vehicles, 100 drones).
-#   Extra flags go to both `stlgame fsp` runs (e.g. --epochs 5 for a smoke test); `br`
+#   Extra flags go to both `stlgame fsp` runs (e.g. --epochs 5 for a smoke test), and the
+#   table names them; `br`
 #   takes its settings from run 0.
 #   Environment: STLGAME (binary, default build/stlgame), TABLE1_RUNS (default runs),
 #   TABLE1_DOCS (default docs).
@@ -96,7 +97,8 @@ done
 /usr/bin/python3 scripts/plot_eval.py --scenario "$scenario" --out "$docs/table1_${game}_fig4.png" \
   "${csvs[@]}" --titles "${titles[@]}"
 # Into a temp file first: a failing table1.py leaves the previous table in place.
-/usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" >"$docs/table1_$game.md.tmp"
+/usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" --fsp-flags="$*" \
+  >"$docs/table1_$game.md.tmp"
 mv "$docs/table1_$game.md.tmp" "$docs/table1_$game.md"
 cat "$docs/table1_$game.md"
 cat "$times"
