@@ -2,8 +2,9 @@
 # The paper's Table 1 and Figure 4: the Nash ego against seen and unseen opponents, and a
 # best response to the seen ones against the same. For one game, initial pair 0:
 #
-#   1. FSP, ITERS iterations, the extra flags (or the defaults), seed 0 (runs/table1-GAME-seed0) and an independent
-#      run with seed 1 (runs/table1-GAME-seed1); resumed if they exist.
+#   1. FSP, ITERS iterations, the extra flags (or the defaults), seed 0
+#      (runs/table1-GAME-seed0) and an independent run with seed 1
+#      (runs/table1-GAME-seed1); resumed if they exist.
 #   2. Seen opponents: the opponent BRs of the first half of run 0 (policies 1..ITERS/2).
 #      Unseen: the later opponent BRs of run 0 (ITERS/2+1..ITERS), every opponent BR of
 #      run 1 (1..ITERS), and a hand-written pursuer (scripts/make_pursuer.py, TorchScript
@@ -18,8 +19,7 @@
 # Usage: benchmarks/table1_experiment.sh GAME [ITERS] [extra fsp flags...]
 #   GAME: vehicles | drones. ITERS defaults to the paper's (50 vehicles, 100 drones).
 #   Extra flags go to both `stlgame fsp` runs (e.g. --epochs 5 for a smoke test), and the
-#   table names them; `br`
-#   takes its settings from run 0.
+#   table names them; `br` takes its settings from run 0.
 #   Environment: STLGAME (binary, default build/stlgame), TABLE1_RUNS (default runs),
 #   TABLE1_DOCS (default docs).
 # Writes RUNS/table1-GAME-seed{0,1}/, RUNS/table1-GAME/ (policy files, eval JSONs, logs,
