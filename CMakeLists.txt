@@ -114,8 +114,8 @@ add_custom_target(stlgame_build_info
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/build_info.cmake
   BYPRODUCTS ${STLGAME_BUILD_INFO}
   COMMENT "build_info.cc: git describe")
-add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc apps/fsp_config.cc
-  apps/run_folder.cc apps/cmd_export.cc apps/cmd_eval.cc ${STLGAME_BUILD_INFO})
+add_executable(stlgame apps/stlgame_main.cc apps/cmd_stl.cc apps/cmd_fsp.cc apps/cmd_analysis.cc
+  apps/fsp_config.cc apps/run_folder.cc apps/cmd_export.cc apps/cmd_eval.cc ${STLGAME_BUILD_INFO})
 add_dependencies(stlgame stlgame_build_info)
 set_source_files_properties(${STLGAME_BUILD_INFO} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 target_link_libraries(stlgame PRIVATE stlgame_trainers CLI11::CLI11)

@@ -79,7 +79,7 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
   if (colon != std::string::npos && colon > 0) {
     const std::string dir = text.substr(0, colon), tail = text.substr(colon + 1);
     if (is_run_selection(tail)) {
-      if (!path_exists(dir + "/config.yaml")) {
+      if (!io::path_exists(dir + "/config.yaml")) {
         throw UserError(flag + " '" + text + "': '" + dir +
                         "' is not a run folder (no config.yaml)");
       }
@@ -218,9 +218,9 @@ void run_eval(EvalArgs args) {
   if ((!args.plot.empty() || !args.trajectories.empty()) && args.plot_samples == 0) {
     throw UserError("--plot-samples 0 leaves nothing for --plot or --trajectories");
   }
-  if (!args.out.empty()) check_writable(args.out, "--out");
-  if (!args.trajectories.empty()) check_writable(args.trajectories, "--trajectories");
-  if (!args.plot.empty()) check_writable(args.plot, "--plot");
+  if (!args.out.empty()) io::check_writable(args.out, "--out");
+  if (!args.trajectories.empty()) io::check_writable(args.trajectories, "--trajectories");
+  if (!args.plot.empty()) io::check_writable(args.plot, "--plot");
   const envs::Scenario scenario = envs::load_scenario(args.scenario);
   const auto options = at::TensorOptions().dtype(at::kDouble);
   const PolicySource ego = load_source(args.ego, Role::kEgo, scenario, options, "--ego");

@@ -21,6 +21,7 @@
 #include "apps/run_folder.h"
 #include "policies/torchscript_policy.h"
 #include "stlgame/error.h"
+#include "stlgame/io/files.h"
 #include "stlgame/io/yaml_config.h"
 #include "trainers/best_response.h"
 
@@ -41,7 +42,7 @@ struct ExportArgs {
 
 void run_export(const ExportArgs& args) {
   const Role role = parse_role(args.role, "--role");
-  check_writable(args.out, "--out");
+  io::check_writable(args.out, "--out");
   const RunFolder run = RunFolder::open(args.run);
   RunSelection sel;
   const char* flag = args.br >= 0            ? "--br"
@@ -82,7 +83,7 @@ struct BrArgs {
 void run_br(const BrArgs& args) {
   const Role role = parse_role(args.role, "--role");
   const Role other = role == Role::kEgo ? Role::kOpp : Role::kEgo;
-  check_writable(args.out, "--out");
+  io::check_writable(args.out, "--out");
   const RunFolder run = RunFolder::open(args.run);
   const RunSelection sel = parse_run_selection(args.against, "--against");
   trainers::GradientBrOptions br = run.br;

@@ -88,25 +88,6 @@ std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& c) {
   return std::make_unique<trainers::GradientBestResponse>(gradient_options(c));
 }
 
-bool path_exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
-
-void check_writable(const std::string& path, const std::string& flag) {
-  if (path.empty()) throw UserError(flag + " is required");
-  struct stat st {};
-  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
-    throw UserError(flag + " '" + path + "' is a folder, not a file");
-  }
-  const size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash + 1);
-  if (::access(dir.c_str(), W_OK) != 0) {
-    throw UserError(flag + " '" + path + "': cannot write into folder '" + dir +
-                    "': " + std::strerror(errno));
-  }
-}
-
 nlohmann::json summary_json(const trainers::IterationSummary& s) {
   return {{"iteration", s.iteration},
           {"exploitability", s.exploitability},
@@ -184,7 +165,7 @@ trainers::FspState read_state(const std::string& dir, size_t members_per_iterati
 }
 
 RunFolder RunFolder::open(const std::string& dir) {
-  if (!path_exists(dir + "/config.yaml")) {
+  if (!io::path_exists(dir + "/config.yaml")) {
     throw UserError("'" + dir + "' is not a run folder (no config.yaml)");
   }
   RunFolder run;
@@ -197,7 +178,7 @@ RunFolder RunFolder::open(const std::string& dir) {
   run.averaging = trainers::parse_averaging_rule(run.config.averaging);
   run.br = gradient_options(run.config);
   run.scenario = envs::load_scenario(dir + "/scenario.yaml");
-  if (!path_exists(dir + "/state.json")) {
+  if (!io::path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");
   }
   run.state = read_state(dir, static_cast<size_t>(run.config.keep_restarts));
@@ -346,7 +327,7 @@ bool PopulationChecksum::matches(double recorded) const {
 RefinedFolder RefinedFolder::open(const RunFolder& run, const std::string& dir,
                                   const std::string& what) {
   const std::string path = dir + "/" + kFile;
-  if (!path_exists(path)) {
+  if (!io::path_exists(path)) {
     throw UserError(what + " " + dir + ": no " + kFile + " (not a refine folder)");
   }
   RefinedFolder f;

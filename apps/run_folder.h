@@ -1,7 +1,9 @@
-// Reading an FSP run folder (written by `stlgame fsp`, layout in apps/cmd_fsp.cc) for the
-// commands that use its policies: `export`, `eval`, `br`, `exploit`, `meta-game` and
-// `refine`, and the folders `stlgame refine` writes from a run. Read-only: nothing here
-// writes into the run.
+// An FSP run folder (written by `stlgame fsp`, layout in apps/cmd_fsp.cc) as the commands
+// that use its policies read it: `export`, `eval`, `br`, `exploit`, `meta-game` and
+// `refine`, and the folders `stlgame refine` writes from a run. RunFolder and RefinedFolder
+// only read. Beside them: the run's settings turned into trainer options (the same for
+// `fsp` and for the commands that train against a run), and the two files `fsp` and
+// `meta-game` write, state.json and weights files.
 //
 // A run's policies are named by a selection string:
 //   avg       the final average (weights of the last finished iteration)
@@ -188,10 +190,5 @@ std::pair<std::vector<double>, std::vector<double>> read_weights_csv(const std::
 // Writes one (atomically), the weights with 17 digits so that they read back exactly.
 void write_weights_csv(const std::string& path, const std::vector<double>& ego,
                        const std::vector<double>& opp);
-
-bool path_exists(const std::string& path);
-// Refuses an output file path that cannot be written (empty, a folder, or in a folder that
-// is missing or not writable), naming `flag`; commands call it before any work is done.
-void check_writable(const std::string& path, const std::string& flag);
 
 }  // namespace stlgame::apps
