@@ -5,12 +5,12 @@
 //                --episodes 150 [--opp-noise 0.25] [--seed s] [--out FILE.json]
 //                [--trajectories FILE.csv] [--plot FILE.png]
 //
-// POLICY is DIR:avg, DIR:avg=k, DIR:br=k or DIR:brs=i-j (a run folder's policies, see
-// apps/run_folder.h), or any TorchScript file implementing the policy interface
-// (docs/torchscript.md). Each episode row plays one mixture component, drawn by weight at
-// the start. With several --opp, the episodes are split among them: episode e plays
-// opponent e mod n. --opp-noise a adds U(-a, a) to every opponent action, then clamps it
-// to the action bounds. Evaluation runs in float64 through trainers::rollout.
+// POLICY is a run folder's selection, DIR:avg, DIR:avg=k, DIR:avg=i-j, DIR:br=k,
+// DIR:brs=i-j, DIR:weights=F or DIR:refined=D (apps/run_folder.h), or any TorchScript file
+// implementing the policy interface (docs/torchscript.md). Each episode row plays one mixture
+// component, drawn by weight at the start. With several --opp, the episodes are split among them:
+// episode e plays opponent e mod n. --opp-noise a adds U(-a, a) to every opponent action, then
+// clamps it to the action bounds. Evaluation runs in float64 through trainers::rollout.
 #include <ATen/ATen.h>
 
 #include <CLI/CLI.hpp>

@@ -174,7 +174,6 @@ RunFolder RunFolder::open(const std::string& dir) {
   run.config = FspConfig::from_yaml(io::read_text_file(config_path), config_path);
   run.config.validate();
   run.init = run.config.init;
-  run.seed = run.config.seed;
   run.averaging = trainers::parse_averaging_rule(run.config.averaging);
   run.br = gradient_options(run.config);
   run.scenario = envs::load_scenario(dir + "/scenario.yaml");

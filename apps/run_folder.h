@@ -86,10 +86,11 @@ struct RunFolder {
   FspConfig config;         // RUN/config.yaml, read strictly and validated
   envs::Scenario scenario;  // RUN/scenario.yaml
   int64_t init = 0;
-  uint64_t seed = 0;
   trainers::AveragingRule averaging = trainers::AveragingRule::kUniform;
-  trainers::GradientBrOptions br;  // the gradient-BR settings the run trained with
-  trainers::FspState state;        // RUN/state.json: the final averages and the per-iteration log
+  // gradient-BR options from the run's settings (dtype, semantics, epochs, ...); for a
+  // --br ppo run too, since `stlgame br` trains gradient BRs against any run
+  trainers::GradientBrOptions br;
+  trainers::FspState state;  // RUN/state.json: the final averages and the per-iteration log
   int done() const { return state.next_iteration(); }  // finished iterations
   // Members of each population after k iterations (the averages of iteration k have this
   // many weights), and the population slot of the BR computed in iteration k - 1 (br=k).

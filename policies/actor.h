@@ -3,7 +3,7 @@
 // new Actor is made for every episode batch.
 //
 // Implementations: LstmEpisode (the deterministic LSTM policies that FSP trains),
-// the PPO actor-critic's sampling episode (trainers/ppo_best_response.cc), TorchScript
+// the PPO actor-critic's sampling episode (GaussianLstmEpisode, lstm_policy.h), TorchScript
 // policies loaded from files, and wrappers such as observation noise in evaluation.
 #pragma once
 

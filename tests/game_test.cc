@@ -249,6 +249,69 @@ TEST(Scenario, SpecReadsDminAndConstantsByName) {
   }
 }
 
+// A game of the user's own, as envs/game.h says to add one: a Game subclass registered by
+// name, then a scenario file that names it. Two cars on a line, x' = x + dt u.
+class LineGame : public envs::Game {
+ public:
+  explicit LineGame(double dt) : dt_(dt) {}
+  std::string name() const override { return "line"; }
+  int64_t state_dim() const override { return 1; }
+  int64_t action_dim() const override { return 1; }
+  double dt() const override { return dt_; }
+  std::vector<std::string> state_names() const override { return {"x"}; }
+  std::pair<at::Tensor, at::Tensor> step(const at::Tensor& s_ego, const at::Tensor& s_opp,
+                                         const at::Tensor& a_ego,
+                                         const at::Tensor& a_opp) const override {
+    return {s_ego + dt_ * a_ego, s_opp + dt_ * a_opp};
+  }
+  std::vector<int64_t> position_indices() const override { return {0}; }
+
+ private:
+  double dt_;
+};
+
+TEST(Scenario, AGameRegisteredByTheUserRunsFromItsScenarioFile) {
+  envs::register_game("line", [](const YAML::Node&, double dt) -> std::unique_ptr<envs::Game> {
+    return std::make_unique<LineGame>(dt);
+  });
+  const auto games = envs::registered_games();
+  EXPECT_NE(std::find(games.begin(), games.end(), "line"), games.end());
+  EXPECT_NE(std::find(games.begin(), games.end(), "vehicles"), games.end());
+  const std::string head =
+      "name: line\ngame: line\ndt: 0.5\nhorizon: 3\n"
+      "action_bounds: {low: [-1.0], high: [1.0]}\nd_min: 0.2\n"
+      "regions: {goal: {type: box, low: [0.8], high: [3.0]}}\n"
+      "initial_conditions:\n  - {ego: [0.0], opp: [2.0]}\n";
+  // Reach x >= 0.8 while keeping d_min from the opponent.
+  const envs::Scenario s = envs::parse_scenario(
+      head + "spec: eventually[0,2](ego_x >= 0.8) and always[0,2](opp_x - ego_x >= d_min)\n",
+      "line.yaml");
+  ASSERT_EQ(s.game->name(), "line");
+  // Three samples by hand: the ego drives at +1, the opponent at -1 (x' = x + 0.5 u):
+  // ego 0, 0.5, 1.0; opp 2, 1.5, 1.0. Reach: max(-0.8, -0.3, 0.2) = 0.2; gap: min(2, 1, 0)
+  // - 0.2 = -0.2; rho = min(0.2, -0.2) = -0.2.
+  auto [ego, opp] = s.initial_states(0, 1, torch::kDouble);
+  std::vector<at::Tensor> ego_t{ego}, opp_t{opp};
+  for (int t = 0; t < 2; ++t) {
+    std::tie(ego, opp) = s.game->step(ego, opp, torch::ones({1, 1}, torch::kDouble),
+                                      -torch::ones({1, 1}, torch::kDouble));
+    ego_t.push_back(ego);
+    opp_t.push_back(opp);
+  }
+  const auto traj_ego = torch::stack(ego_t, 1), traj_opp = torch::stack(opp_t, 1);
+  EXPECT_NEAR(traj_ego[0][2][0].item<double>(), 1.0, 1e-15);
+  EXPECT_NEAR(traj_opp[0][2][0].item<double>(), 1.0, 1e-15);
+  EXPECT_NEAR(stl::robustness(s.spec, s.game->signals(traj_ego, traj_opp)).rho.item<double>(), -0.2,
+              1e-12);
+  // The spec may read only the game's own signals.
+  try {
+    envs::parse_scenario(head + "spec: eventually[0,2](ego_y >= 0.8)\n", "line.yaml");
+    ADD_FAILURE() << "a spec reading ego_y was accepted for a game without y";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown signal 'ego_y'"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Scenario, BadConfigsNameTheField) {
   const std::string good = scenario_text("vehicles");
   auto expect_error = [](const std::string& text, const std::string& fragment) {
