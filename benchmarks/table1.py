@@ -2,8 +2,9 @@
 """The Table 1 markdown of benchmarks/table1_experiment.sh: our numbers beside the paper's.
 
 Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1 [--fsp-flags="FLAGS"]
-(prints markdown on stdout; FLAGS are the extra `stlgame fsp` flags both runs took, which
-the table names with the runs' command)
+                           [--br-flags="FLAGS"]
+(prints markdown on stdout; the flags are the extra `stlgame fsp` flags both runs took
+and the extra `stlgame br` flags of the BR, which the table names with their commands)
 Reads OUT_DIR/{nash,br}_{seen,unseen}.json (written by `stlgame eval`), OUT_DIR/br.log,
 OUT_DIR/times.txt and RUN0/summary.json, RUN1/summary.json.
 """
@@ -28,6 +29,8 @@ def main():
     parser.add_argument("runs", type=Path, nargs=2, metavar="RUN")
     parser.add_argument("--fsp-flags", default="", metavar="FLAGS",
                         help="the extra flags of both `stlgame fsp` runs (default: none)")
+    parser.add_argument("--br-flags", default="", metavar="FLAGS",
+                        help="the extra flags of `stlgame br` (default: none)")
     args = parser.parse_args()
     game, out, iters, runs = args.game, args.out, args.iters, args.runs
     needed = [out / f"{p}_{s}.json" for p in ("nash", "br") for s in ("seen", "unseen")]
@@ -73,7 +76,9 @@ def main():
               f"U(avg, avg) {f.get('average_value', float('nan')):.3f}, "
               f"{s.get('total_wall_seconds', float('nan')):.0f} s of iteration wall time.")
     br = (out / "br.log").read_text().strip().splitlines()
-    print(f"- {br[0] if br else 'br.log is empty'}")
+    br_flags = f" {args.br_flags}" if args.br_flags else ""
+    print(f"- BR: `stlgame br --run RUN0 --role ego --against brs=1-{iters // 2} --seed 1"
+          f"{br_flags}`: {br[0] if br else 'br.log is empty'}")
     times = (out / "times.txt").read_text().split("\n")
     print("- Wall times of this invocation: " +
           ", ".join(t for t in times if t.strip()) + ".")

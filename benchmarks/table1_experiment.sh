@@ -21,7 +21,8 @@
 #   Extra flags go to both `stlgame fsp` runs (e.g. --epochs 5 for a smoke test), and the
 #   table names them; `br` takes its settings from run 0.
 #   Environment: STLGAME (binary, default build/stlgame), TABLE1_RUNS (default runs),
-#   TABLE1_DOCS (default docs).
+#   TABLE1_DOCS (default docs), BR_FLAGS (extra `stlgame br` flags for the BR of step 3,
+#   e.g. "--epochs 400 --temperature 10,30,100"; the table names them).
 # Writes RUNS/table1-GAME-seed{0,1}/, RUNS/table1-GAME/ (policy files, eval JSONs, logs,
 # times.txt) and DOCS/table1_GAME.md, DOCS/table1_GAME_fig4.png.
 set -euo pipefail
@@ -67,7 +68,8 @@ seen="$run0:brs=1-$half"
 unseen=(--opp "$run0:brs=$((half + 1))-$iters" --opp "$run1:brs=1-$iters" --opp "$out/pursuer.pt")
 
 /usr/bin/python3 scripts/make_pursuer.py "$scenario" "$out/pursuer.pt"
-timed br "$bin" br --run "$run0" --role ego --against "brs=1-$half" --seed 1 \
+read -r -a br_flags <<<"${BR_FLAGS:-}"
+timed br "$bin" br --run "$run0" --role ego --against "brs=1-$half" --seed 1 "${br_flags[@]}" \
   --out "$out/br_ego_seen.pt" | tee "$out/br.log"
 "$bin" export --run "$run0" --role ego --out "$out/nash_ego.pt"
 "$bin" export --run "$run0" --role opp --out "$out/nash_opp.pt"
@@ -98,6 +100,7 @@ done
   "${csvs[@]}" --titles "${titles[@]}"
 # Into a temp file first: a failing table1.py leaves the previous table in place.
 /usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" --fsp-flags="$*" \
+  --br-flags="${BR_FLAGS:-}" \
   >"$docs/table1_$game.md.tmp"
 mv "$docs/table1_$game.md.tmp" "$docs/table1_$game.md"
 cat "$docs/table1_$game.md"

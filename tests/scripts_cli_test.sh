@@ -316,7 +316,8 @@ expect_error table1_game "invalid choice: 'chess'" \
   "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
 expect_error table1_missing "nash_seen.json does not exist" \
   "$py" "$src/benchmarks/table1.py" drones "$tmp" 5 "$tmp" "$tmp"
-# table1.py names the runs' command with the extra fsp flags it is given (--fsp-flags=).
+# table1.py names the runs' command with the extra fsp flags it is given (--fsp-flags=),
+# and the BR's with its extra br flags (--br-flags=).
 mkdir -p "$tmp/t1"
 for cell in nash_seen nash_unseen br_seen br_unseen; do
   echo '{"rho_mean": 0.1, "rho_std": 0.2, "satisfaction_rate": 0.5, "opp": [{"policy": "p",
@@ -328,10 +329,11 @@ echo "fsp_seed0 1 s" >"$tmp/t1/times.txt"
 echo '{"iterations_done": 3, "final": {"exploitability": 0.1, "average_value": 0.2}}' \
   >"$tmp/t1/summary.json"
 if ! "$py" "$src/benchmarks/table1.py" drones "$tmp/t1" 3 "$tmp/t1" "$tmp/t1" \
-     --fsp-flags="--averaging nash --restarts 8" >"$tmp/out" 2>&1 ||
+     --fsp-flags="--averaging nash --restarts 8" --br-flags="--epochs 400" >"$tmp/out" 2>&1 ||
    ! grep -qF -- "--iterations 3 --br grad --seed S --out RUN --averaging nash --restarts 8\`" \
-     "$tmp/out"; then
-  echo "FAIL table1 --fsp-flags:"; cat "$tmp/out"; fail=1
+     "$tmp/out" ||
+   ! grep -qF -- "--against brs=1-1 --seed 1 --epochs 400\`: BR line" "$tmp/out"; then
+  echo "FAIL table1 --fsp-flags, --br-flags:"; cat "$tmp/out"; fail=1
 fi
 expect_error plot_eval_missing "$tmp/nope.csv does not exist" \
   "$py" "$src/scripts/plot_eval.py" --scenario "$src/configs/vehicles.yaml" --out "$tmp/p.png" \
