@@ -45,10 +45,7 @@ struct PolicySource {
   int64_t components() const { return mixture ? mixture->stack.count() : file->num_policies(); }
 
   at::Tensor sample_rows(int64_t batch, at::Generator& gen) const {
-    if (file) return file->sample_rows(batch, gen);
-    if (mixture->stack.count() == 1) return at::zeros({batch}, at::kLong);
-    return at::multinomial(at::tensor(at::ArrayRef<double>(mixture->weights), at::kDouble), batch,
-                           /*replacement=*/true, gen);
+    return file ? file->sample_rows(batch, gen) : mixture->sample_rows(batch, gen);
   }
 
   std::unique_ptr<policies::Actor> episode(const at::Tensor& rows,

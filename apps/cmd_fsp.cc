@@ -105,10 +105,8 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const auto ego = problem.mixture(Role::kEgo, state.ego_weights);
   const auto opp = problem.mixture(Role::kOpp, state.opp_weights);
   const int64_t n = config.plot_samples;
-  const at::Tensor ego_rows =
-      at::multinomial(at::tensor(at::ArrayRef<double>(ego.weights), at::kDouble), n, true, gen);
-  const at::Tensor opp_rows =
-      at::multinomial(at::tensor(at::ArrayRef<double>(opp.weights), at::kDouble), n, true, gen);
+  const at::Tensor ego_rows = ego.sample_rows(n, gen);
+  const at::Tensor opp_rows = opp.sample_rows(n, gen);
   const auto ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
   const trainers::RolloutResult r =
       trainers::rollout(scenario, config.init, n, {&ego_stack, ego_rows}, {&opp_stack, opp_rows},

@@ -486,4 +486,11 @@ GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at:
   return e;
 }
 
+at::Tensor sample_components(const std::vector<double>& weights, int64_t batch,
+                             at::Generator& gen) {
+  if (weights.size() == 1) return at::zeros({batch}, at::kLong);
+  return at::multinomial(at::tensor(at::ArrayRef<double>(weights), at::kDouble), batch,
+                         /*replacement=*/true, gen);
+}
+
 }  // namespace stlgame::policies

@@ -186,9 +186,17 @@ GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at:
 
 // A fictitious-play average policy: components and their FP weights. At the start of an
 // episode each batch row plays one component.
+// `batch` component indices [batch] (kLong) drawn by `weights` with replacement: the
+// component each episode row of a mixture plays. One component draws nothing from `gen`.
+at::Tensor sample_components(const std::vector<double>& weights, int64_t batch, at::Generator& gen);
+
 struct MixturePolicy {
   LstmStack stack;
   std::vector<double> weights;  // sums to 1, one per component
+
+  at::Tensor sample_rows(int64_t batch, at::Generator& gen) const {
+    return sample_components(weights, batch, gen);
+  }
 };
 
 }  // namespace stlgame::policies

@@ -402,8 +402,7 @@ void TorchScriptPolicy::check_compatible(const envs::Scenario& scenario, const s
 }
 
 at::Tensor TorchScriptPolicy::sample_rows(int64_t batch, at::Generator& gen) const {
-  if (num_policies_ == 1) return at::zeros({batch}, at::kLong);
-  return at::multinomial(double_tensor(weights_), batch, /*replacement=*/true, gen);
+  return sample_components(weights_, batch, gen);
 }
 
 std::unique_ptr<Actor> TorchScriptPolicy::episode(const at::Tensor& rows,
