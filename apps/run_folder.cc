@@ -1,8 +1,6 @@
 #include "apps/run_folder.h"
 
 #include <ATen/ATen.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <cctype>
 #include <cmath>

@@ -117,7 +117,7 @@ struct RunFolder {
   policies::LstmStack policy(trainers::Role role, int index, at::TensorOptions options) const;
 };
 
-// A folder `stlgame refine` wrote from a run (layout in apps/cmd_fsp.cc): a profile over
+// A folder `stlgame refine` wrote from a run (layout in apps/cmd_analysis.cc): a profile over
 // the run's populations of one iteration and `components` refined policies a side after
 // them, DIR/policies/ROLE_00c.pt, with its mixtures in DIR/weights.csv.
 struct RefinedFolder {

@@ -1,15 +1,17 @@
 #!/usr/bin/python3
 """The Table 1 markdown of benchmarks/table1_experiment.sh: our numbers beside the paper's.
 
-Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1 [--fsp-flags="FLAGS"]
-                           [--br-flags="FLAGS"]
-(prints markdown on stdout; the flags are the extra `stlgame fsp` flags both runs took
-and the extra `stlgame br` flags of the BR, which the table names with their commands)
+Usage: benchmarks/table1.py GAME OUT_DIR ITERS RUN0 RUN1 [--br-flags="FLAGS"]
+(prints markdown on stdout; FLAGS are the extra `stlgame br` flags of the BR, which the
+table names with its command)
 Reads OUT_DIR/{nash,br}_{seen,unseen}.json (written by `stlgame eval`), OUT_DIR/br.log,
-OUT_DIR/times.txt and RUN0/summary.json, RUN1/summary.json.
+OUT_DIR/times.txt, and RUN0 and RUN1's summary.json and config.yaml: the runs' settings
+are named as their config.yaml records them, and two runs whose settings differ in
+anything but the seed are refused.
 """
 import argparse
 import json
+import yaml
 from pathlib import Path
 
 # The paper's Table 1 (Yang et al., L4DC 2025): (rho mean, rho std, satisfaction rate %).
@@ -27,17 +29,22 @@ def main():
     parser.add_argument("out", type=Path, metavar="OUT_DIR")
     parser.add_argument("iters", type=int, metavar="ITERS")
     parser.add_argument("runs", type=Path, nargs=2, metavar="RUN")
-    parser.add_argument("--fsp-flags", default="", metavar="FLAGS",
-                        help="the extra flags of both `stlgame fsp` runs (default: none)")
     parser.add_argument("--br-flags", default="", metavar="FLAGS",
                         help="the extra flags of `stlgame br` (default: none)")
     args = parser.parse_args()
     game, out, iters, runs = args.game, args.out, args.iters, args.runs
     needed = [out / f"{p}_{s}.json" for p in ("nash", "br") for s in ("seen", "unseen")]
-    needed += [out / "br.log", out / "times.txt"] + [r / "summary.json" for r in runs]
+    needed += [out / "br.log", out / "times.txt"]
+    needed += [r / f for r in runs for f in ("summary.json", "config.yaml")]
     for path in needed:
         if not path.is_file():
             parser.error(f"{path} does not exist")
+    configs = [yaml.safe_load((r / "config.yaml").read_text()) for r in runs]
+    differ = sorted(k for k in set(configs[0]) | set(configs[1])
+                    if k != "seed" and configs[0].get(k) != configs[1].get(k))
+    if differ:
+        parser.error(f"{runs[0]} and {runs[1]} differ in {', '.join(differ)} "
+                     f"(their config.yaml): Table 1 compares runs of one setting")
     res = {(p, s): json.loads((out / f"{p}_{s}.json").read_text())
            for p in ("nash", "br") for s in ("seen", "unseen")}
     lines = [f"| policy | seen rho | seen rate | unseen rho | unseen rate | "
@@ -65,9 +72,14 @@ def main():
               f"| {100 * o['satisfaction_rate']:.1f}% | {b['rho_mean']:.2f} ± {b['rho_std']:.2f} "
               f"| {100 * b['satisfaction_rate']:.1f}% |")
     print()
-    flags = f" {args.fsp_flags}" if args.fsp_flags else ""
-    print(f"- FSP runs: `stlgame fsp --scenario configs/{game}.yaml --init 0 --iterations {iters} "
-          f"--br grad --seed S --out RUN{flags}` with S = 0 and 1.")
+    keys = ("averaging", "epochs", "restarts", "warm_start", "warm_start_from",
+            "warm_start_members", "keep_restarts", "nash_equilibria", "opponent_samples",
+            "temperature", "hidden")
+    def text(v):  # as config.yaml writes it
+        return str(v).lower() if isinstance(v, bool) else str(v)
+    settings = ", ".join(f"{k} {text(configs[0][k])}" for k in keys if k in configs[0])
+    print(f"- FSP runs, seeds 0 and 1, with these settings among the rest of their "
+          f"config.yaml: {settings}.")
     for seed, run in enumerate(runs):
         s = json.loads((run / "summary.json").read_text())
         f = s.get("final", {})

@@ -18,8 +18,8 @@
 #
 # Usage: benchmarks/table1_experiment.sh GAME [ITERS] [extra fsp flags...]
 #   GAME: vehicles | drones. ITERS defaults to the paper's (50 vehicles, 100 drones).
-#   Extra flags go to both `stlgame fsp` runs (e.g. --epochs 5 for a smoke test), and the
-#   table names them; `br` takes its settings from run 0.
+#   Extra flags go to both `stlgame fsp` runs (e.g. --epochs 5 for a smoke test); the table
+#   names the runs' settings from their config.yaml. `br` takes its settings from run 0.
 #   Environment: STLGAME (binary, default build/stlgame), TABLE1_RUNS (default runs),
 #   TABLE1_DOCS (default docs), BR_FLAGS (extra `stlgame br` flags for the BR of step 3,
 #   e.g. "--epochs 400 --temperature 10,30,100"; the table names them).
@@ -99,8 +99,7 @@ done
 /usr/bin/python3 scripts/plot_eval.py --scenario "$scenario" --out "$docs/table1_${game}_fig4.png" \
   "${csvs[@]}" --titles "${titles[@]}"
 # Into a temp file first: a failing table1.py leaves the previous table in place.
-/usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" --fsp-flags="$*" \
-  --br-flags="${BR_FLAGS:-}" \
+/usr/bin/python3 benchmarks/table1.py "$game" "$out" "$iters" "$run0" "$run1" --br-flags="${BR_FLAGS:-}" \
   >"$docs/table1_$game.md.tmp"
 mv "$docs/table1_$game.md.tmp" "$docs/table1_$game.md"
 cat "$docs/table1_$game.md"

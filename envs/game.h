@@ -4,11 +4,13 @@
 // Both players' states are [B, n] and actions [B, m] (batch first). step() must be built
 // from differentiable tensor ops: the gradient BR backpropagates through it into both
 // players' actions. A new game implements this class and registers a factory under a
-// name (register_game) before the first scenario is read; scenario files then refer to that
-// name (`game: NAME`), and the spec may read its signals. A program of your own calls
-// register_game from its main (tests/game_test.cc, `AGameRegisteredByTheUser...`, does it
-// from a test); for the `stlgame` executable, add the call to register_builtin_games in
-// envs/games.cc, where the vehicles and drones factories are.
+// name of its own (register_game) before a scenario that names it is read; scenario files
+// then refer to that name (`game: NAME`), and the spec may read its signals. (The built-in
+// names, vehicles and drones, are registered at the first scenario read and would replace
+// a factory of the same name.) A program of your own calls register_game from its main
+// (tests/game_test.cc, `AGameRegisteredByTheUser...`, does it from a test); for the
+// `stlgame` executable, add the call to register_builtin_games in envs/games.cc, where the
+// vehicles and drones factories are.
 #pragma once
 
 #include <ATen/core/Tensor.h>

@@ -184,12 +184,13 @@ GaussianEvaluation evaluate_episodes(const GaussianLstmPolicy& policy, const at:
                                      const at::Tensor& u, const at::Tensor& action_low,
                                      const at::Tensor& action_high, const ObservationInput& input);
 
-// A fictitious-play average policy: components and their FP weights. At the start of an
-// episode each batch row plays one component.
 // `batch` component indices [batch] (kLong) drawn by `weights` with replacement: the
 // component each episode row of a mixture plays. One component draws nothing from `gen`.
+// (The BR trainers draw their sampled opponents from a weights tensor of their own.)
 at::Tensor sample_components(const std::vector<double>& weights, int64_t batch, at::Generator& gen);
 
+// A fictitious-play average policy: components and their FP weights. At the start of an
+// episode each batch row plays one component.
 struct MixturePolicy {
   LstmStack stack;
   std::vector<double> weights;  // sums to 1, one per component

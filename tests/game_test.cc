@@ -16,6 +16,8 @@
 #include <random>
 #include <sstream>
 #include <thread>
+#include <tuple>
+#include <utility>
 
 #include "envs/drones.h"
 #include "envs/scenario.h"
@@ -303,6 +305,28 @@ TEST(Scenario, AGameRegisteredByTheUserRunsFromItsScenarioFile) {
   EXPECT_NEAR(traj_opp[0][2][0].item<double>(), 1.0, 1e-15);
   EXPECT_NEAR(stl::robustness(s.spec, s.game->signals(traj_ego, traj_opp)).rho.item<double>(), -0.2,
               1e-12);
+  // The rollout plays LSTM policies in it: their actions within the file's bounds, each
+  // sample one step of the game from the last, rho the spec's on the trajectory.
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  at::Generator gen = at::detail::createCPUGenerator(11);
+  const policies::LstmShape shape{2, 1, 8};
+  policies::LstmStack ego_policy = policies::LstmStack::random(1, shape, gen, opts);
+  policies::LstmStack opp_policy = policies::LstmStack::random(1, shape, gen, opts);
+  for (auto* st : {&ego_policy, &opp_policy})
+    for (auto& p : st->parameters()) p.mul_(5.0);  // actions near the bounds
+  const trainers::RolloutResult r =
+      trainers::rollout(s, 0, 1, {&ego_policy, at::Tensor()}, {&opp_policy, at::Tensor()},
+                        {stl::Semantics::kHard, 1.0}, opts);
+  ASSERT_EQ(r.ego_traj.sizes(), (std::vector<int64_t>{1, 3, 1}));
+  EXPECT_LE(r.ego_actions.abs().max().item<double>(), 1.0);
+  EXPECT_GT(r.ego_actions.abs().max().item<double>(), 0.5);
+  for (const auto& [traj, actions] :
+       {std::pair(r.ego_traj, r.ego_actions), std::pair(r.opp_traj, r.opp_actions)}) {
+    EXPECT_TRUE(torch::allclose(traj.slice(1, 1) - traj.slice(1, 0, 2), 0.5 * actions, 0, 1e-15));
+  }
+  EXPECT_NEAR(r.robustness.rho.item<double>(),
+              stl::robustness(s.spec, s.game->signals(r.ego_traj, r.opp_traj)).rho.item<double>(),
+              1e-15);
   // The spec may read only the game's own signals.
   try {
     envs::parse_scenario(head + "spec: eventually[0,2](ego_y >= 0.8)\n", "line.yaml");

@@ -316,9 +316,9 @@ expect_error table1_game "invalid choice: 'chess'" \
   "$py" "$src/benchmarks/table1.py" chess "$tmp" 5 "$tmp" "$tmp"
 expect_error table1_missing "nash_seen.json does not exist" \
   "$py" "$src/benchmarks/table1.py" drones "$tmp" 5 "$tmp" "$tmp"
-# table1.py names the runs' command with the extra fsp flags it is given (--fsp-flags=),
-# and the BR's with its extra br flags (--br-flags=).
-mkdir -p "$tmp/t1"
+# table1.py names the runs' settings from their config.yaml, refuses two runs whose
+# settings differ in anything but the seed, and names the BR's extra flags (--br-flags=).
+mkdir -p "$tmp/t1/r0" "$tmp/t1/r1"
 for cell in nash_seen nash_unseen br_seen br_unseen; do
   echo '{"rho_mean": 0.1, "rho_std": 0.2, "satisfaction_rate": 0.5, "opp": [{"policy": "p",
         "episodes": 50, "rho_mean": 0.1, "rho_std": 0.1, "satisfaction_rate": 0.5}]}' \
@@ -326,15 +326,21 @@ for cell in nash_seen nash_unseen br_seen br_unseen; do
 done
 echo "BR line" >"$tmp/t1/br.log"
 echo "fsp_seed0 1 s" >"$tmp/t1/times.txt"
-echo '{"iterations_done": 3, "final": {"exploitability": 0.1, "average_value": 0.2}}' \
-  >"$tmp/t1/summary.json"
-if ! "$py" "$src/benchmarks/table1.py" drones "$tmp/t1" 3 "$tmp/t1" "$tmp/t1" \
-     --fsp-flags="--averaging nash --restarts 8" --br-flags="--epochs 400" >"$tmp/out" 2>&1 ||
-   ! grep -qF -- "--iterations 3 --br grad --seed S --out RUN --averaging nash --restarts 8\`" \
-     "$tmp/out" ||
+for r in r0 r1; do
+  echo '{"iterations_done": 3, "final": {"exploitability": 0.1, "average_value": 0.2}}' \
+    >"$tmp/t1/$r/summary.json"
+  printf 'seed: %s\naveraging: nash\nrestarts: 8\ntemperature: [10, 30]\n' "${r#r}" \
+    >"$tmp/t1/$r/config.yaml"
+done
+if ! "$py" "$src/benchmarks/table1.py" drones "$tmp/t1" 3 "$tmp/t1/r0" "$tmp/t1/r1" \
+     --br-flags="--epochs 400" >"$tmp/out" 2>&1 ||
+   ! grep -qF -- "config.yaml: averaging nash, restarts 8, temperature [10, 30]." "$tmp/out" ||
    ! grep -qF -- "--against brs=1-1 --seed 1 --epochs 400\`: BR line" "$tmp/out"; then
-  echo "FAIL table1 --fsp-flags, --br-flags:"; cat "$tmp/out"; fail=1
+  echo "FAIL table1 settings, --br-flags:"; cat "$tmp/out"; fail=1
 fi
+echo "restarts: 4" >>"$tmp/t1/r1/config.yaml"
+expect_error table1_runs_differ "differ in restarts (their config.yaml)" \
+  "$py" "$src/benchmarks/table1.py" drones "$tmp/t1" 3 "$tmp/t1/r0" "$tmp/t1/r1"
 expect_error plot_eval_missing "$tmp/nope.csv does not exist" \
   "$py" "$src/scripts/plot_eval.py" --scenario "$src/configs/vehicles.yaml" --out "$tmp/p.png" \
   "$tmp/nope.csv"
