@@ -148,6 +148,7 @@ void run_exploit(const ExploitArgs& args) {
   br.restarts = args.restarts;
   br.epochs = args.epochs;
   br.opponent_samples = args.opponent_samples;
+  br.init_noise = 0;  // the check trains from the pair's own initial states, whatever the run did
   if (!args.temperature.empty()) br.train_semantics = training_semantics("lse", args.temperature);
   // Fresh BRs from scratch; --from-population adds --population-members restarts (the
   // first ones) that start from the best population members against the other's average.

@@ -427,9 +427,14 @@ void register_fsp_command(CLI::App& app) {
                   "sample N opponent components per epoch once the mixture has more than N "
                   "(0: all, exact)")
       ->capture_default_str();
+  cmd->add_option("--init-noise", c.init_noise,
+                  "train the gradient BRs from the pair's initial states plus Gaussian noise "
+                  "of this std times observation_scale, per state component and row, drawn "
+                  "each epoch (0: the pair's exact states); judged on the exact states")
+      ->capture_default_str();
   cmd->add_option("--select-every", c.select_every,
-                  "with --opponent-samples: judge the restarts on the exact expectation "
-                  "every N epochs (and the last)")
+                  "with --opponent-samples or --init-noise: judge the restarts on the exact "
+                  "expectation every N epochs (and the last)")
       ->capture_default_str();
   cmd->add_option("--hidden", c.hidden, "LSTM hidden size")->capture_default_str();
   cmd->add_option("--dtype", c.dtype, "float32 | float64")->capture_default_str();

@@ -69,6 +69,7 @@ void visit(Self& c, Visitor&& v) {
   v("train_semantics", c.train_semantics);
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
+  v("init_noise", c.init_noise);
   v("select_every", c.select_every);
   v("hidden", c.hidden);
   v("dtype", c.dtype);
@@ -183,6 +184,9 @@ void FspConfig::validate() const {
     throw UserError("--temperature with several values needs --train-semantics lse");
   }
   if (opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+  if (!(init_noise >= 0) || !std::isfinite(init_noise)) {
+    throw UserError("--init-noise must be >= 0 and finite");
+  }
   if (select_every < 1) throw UserError("--select-every must be >= 1");
   if (hidden < 1) throw UserError("--hidden must be >= 1");
   if (dtype != "float32" && dtype != "float64") {
@@ -245,12 +249,12 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
     const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
                           key == "warm_start_from" || key == "warm_start_members" ||
-                          key == "keep_restarts" || key == "select_every";
+                          key == "keep_restarts" || key == "init_noise" || key == "select_every";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
-    if (key == "select_every" && opponent_samples == 0) {
+    if (key == "select_every" && opponent_samples == 0 && init_noise == 0) {
       throw UserError(
-          "--select-every applies with --opponent-samples only: with the exact expectation "
-          "every epoch is judged");
+          "--select-every applies with --opponent-samples or --init-noise only: with the "
+          "exact expectation every epoch is judged");
     }
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

@@ -46,7 +46,11 @@ struct FspConfig {
   // file holds a number for one, a list for several).
   std::vector<double> temperature{10.0};
   int64_t opponent_samples = 0;
-  int select_every = 10;  // with opponent_samples: epochs between exact judgements
+  // > 0: gradient BRs train from the pair's initial states plus Gaussian noise of this std
+  // times observation_scale, per state component (GradientBrOptions::init_noise)
+  double init_noise = 0;
+  // with opponent_samples or init_noise: epochs between exact judgements
+  int select_every = 10;
   int64_t hidden = 32;
   std::string dtype = "float32";
   bool parallel_brs = true;

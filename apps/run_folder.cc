@@ -39,6 +39,7 @@ trainers::GradientBrOptions gradient_options(const FspConfig& c) {
   br.warm_start = c.warm_start;
   br.train_semantics = training_semantics(c.train_semantics, c.temperature);
   br.opponent_samples = c.opponent_samples;
+  br.init_noise = c.init_noise;
   br.select_every = c.select_every;
   br.hidden = c.hidden;
   br.dtype = scalar_type(c);

@@ -846,6 +846,45 @@ TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
   EXPECT_EQ(br.simulated_steps, (20 * 2 + 6 * 4) * 49);
 }
 
+// With --init-noise every training row starts next to the pair's initial states, so the
+// BR trains on other episodes than without it, but the restarts are judged from the pair's
+// own states every select_every epochs: the value is the returned policy's exact E[rho].
+TEST(GradientBestResponse, NoisyInitialStatesAreJudgedFromThePairsOwnStates) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(3, 0.3);
+  trainers::GradientBrOptions options;
+  options.epochs = 20;
+  options.restarts = 2;
+  options.select_every = 4;
+  const trainers::BestResponse exact =
+      trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
+  options.init_noise = 0.05;
+  const trainers::BestResponse br =
+      trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
+  ASSERT_EQ(br.curve.size(), 21u);
+  EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 20) << br.best_epoch;
+  for (int e = 1; e < 21; ++e) {
+    if (e % 4 != 0 && e != 20) {
+      EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
+    }
+  }
+  // Epoch 0 judges the same initialisations from the same states.
+  EXPECT_EQ(br.curve[0], exact.curve[0]);
+  ASSERT_EQ(br.ranked.size(), 2u);
+  for (const auto& ranked : br.ranked) {
+    EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
+                ranked.value, 1e-5)
+        << "restart " << ranked.restart;
+  }
+  // The noise changed what was trained: both improved on epoch 0, to different values.
+  EXPECT_GT(exact.value, exact.curve[0]);
+  EXPECT_GT(br.value, br.curve[0]);
+  EXPECT_NE(br.value, exact.value);
+  // 20 training epochs and 6 judgements (epochs 0, 4, ..., 20), each of 4 rows (2 restarts x
+  // 2 components), 49 joint steps each.
+  EXPECT_EQ(br.simulated_steps, (20 * 4 + 6 * 4) * 49);
+}
+
 // A mixture of no more components than --opponent-samples is taken exactly: the same BR,
 // curve and cost as without sampling (sampling N >= K rows would cost more, and be noisy).
 TEST(GradientBestResponse, SmallMixturesAreTakenExactly) {

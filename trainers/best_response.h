@@ -79,8 +79,13 @@ struct GradientBrOptions {
   // 0: every mixture component once (exact expectation). N > 0: N draws per epoch and
   // restart once the mixture has more than N components (a smaller one is taken exactly).
   int64_t opponent_samples = 0;
-  // When sampling: the restarts are judged on the exact expectation every N epochs (and
-  // the last); the best epoch is the best judged one.
+  // > 0: every training row starts from the scenario pair's initial states plus Gaussian
+  // noise of std init_noise * observation_scale in each state component, drawn afresh each
+  // epoch, so the BR also trains on states next to the pair's (docs/fsp.md).
+  double init_noise = 0;
+  // When sampling or with init_noise: the restarts are judged on the exact expectation (from
+  // the pair's own initial states) every N epochs and the last; the best epoch is the best
+  // judged one.
   int select_every = 10;
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;

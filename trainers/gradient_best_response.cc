@@ -43,6 +43,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const bool sampled = options_.opponent_samples > 0 && components > options_.opponent_samples;
   const int64_t per_restart = sampled ? options_.opponent_samples : components;
   const int64_t batch = restarts * per_restart;
+  const bool noisy_start = options_.init_noise > 0;
+  // Whether the training rows are the exact expectation, which then also judges the restarts.
+  const bool exact_rows = !sampled && !noisy_start;
   const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
 
   at::Generator gen = at::detail::createCPUGenerator(req.seed);
@@ -66,13 +69,28 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
 
   BestResponse out;
   // Both players step at once; the trainee takes the role's slot.
-  auto play = [&](int64_t rows, const PlayerBatch& other, const stl::RobustnessOptions& sem) {
+  auto play = [&](const InitialStates& start, const PlayerBatch& other,
+                  const stl::RobustnessOptions& sem) {
     const PlayerBatch own{&trainee, at::Tensor()};  // restart r: a contiguous block of rows
     const RolloutResult r = req.role == Role::kEgo
-                                ? rollout(scenario, req.init, rows, own, other, sem, options)
-                                : rollout(scenario, req.init, rows, other, own, sem, options);
+                                ? rollout(scenario, start, own, other, sem, options)
+                                : rollout(scenario, start, other, own, sem, options);
     out.simulated_steps += r.simulated_steps;
     return r;
+  };
+  const InitialStates exact_start = initial_states(scenario, req.init, batch, options);
+  const InitialStates judge_start =
+      exact_rows ? exact_start : initial_states(scenario, req.init, restarts * components, options);
+  const at::Tensor noise_scale =
+      at::tensor(at::ArrayRef<double>(scenario.observation_scale), at::kDouble).to(options) *
+      options_.init_noise;
+  auto training_start = [&]() {
+    if (!noisy_start) return exact_start;
+    auto noise = [&](const at::Tensor& s) {
+      // drawn on the CPU, where the generator lives
+      return s + at::randn(s.sizes(), gen, options.device(at::kCPU)).to(options) * noise_scale;
+    };
+    return InitialStates{noise(exact_start.ego), noise(exact_start.opp)};
   };
   // Exact expectation: row r * K + j plays component j (a tiled layout, dense GEMMs),
   // weighted by its FP weight.
@@ -120,24 +138,24 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   // Epoch `epochs` only judges, so the parameters after the last step are judged too.
   for (int epoch = 0;; ++epoch) {
     const bool last = epoch == options_.epochs;
-    // Sampled opponents train on this epoch's draw, but the restarts are judged on the
-    // exact expectation (every select_every epochs and the last): the best of many noisy
-    // sample means would be an optimistic pick.
-    const bool judged = !sampled || last || epoch % options_.select_every == 0;
+    // Sampled opponents or noisy initial states train on this epoch's draw, but the
+    // restarts are judged on the exact expectation (every select_every epochs and the
+    // last): the best of many noisy sample means would be an optimistic pick.
+    const bool judged = exact_rows || last || epoch % options_.select_every == 0;
     std::optional<RolloutResult> r;
-    if (!last || !sampled) {
+    if (!last || exact_rows) {
       r = sampled
-              ? play(batch,
+              ? play(training_start(),
                      {&frozen, at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen)},
                      rollout_semantics)
-              : play(batch, every_component, rollout_semantics);
+              : play(training_start(), every_component, rollout_semantics);
     }
     if (judged) {
       at::Tensor value;
-      if (sampled) {
+      if (!exact_rows) {
         at::NoGradGuard no_grad;  // judging only
-        value = restart_values(play(restarts * components, every_component, hard).robustness.rho,
-                               exact_weight);
+        value =
+            restart_values(play(judge_start, every_component, hard).robustness.rho, exact_weight);
       } else {
         value = restart_values(
             rollout_hard ? r->robustness.rho : spec_robustness(scenario, *r, hard).rho,

@@ -4,6 +4,8 @@
 
 #include <vector>
 
+#include "stlgame/error.h"
+
 namespace stlgame::trainers {
 
 ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions options) {
@@ -16,15 +18,29 @@ ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions optio
           {at::cat({own_scale, own_scale}), scenario.observation_squash}};
 }
 
+InitialStates initial_states(const envs::Scenario& scenario, int64_t init, int64_t batch,
+                             at::TensorOptions options) {
+  auto [ego, opp] = scenario.initial_states(init, batch, options);
+  return {ego, opp};
+}
+
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       const PlayerBatch& ego, const PlayerBatch& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
+  return rollout(scenario, initial_states(scenario, init, batch, options), ego, opp, semantics,
+                 options);
+}
+
+RolloutResult rollout(const envs::Scenario& scenario, const InitialStates& start,
+                      const PlayerBatch& ego, const PlayerBatch& opp,
+                      const stl::RobustnessOptions& semantics, at::TensorOptions options) {
+  const int64_t batch = start.ego.size(0);
   const ActionSpace space = action_space(scenario, options);
   policies::LstmEpisode ego_policy(*ego.stack, ego.rows, ego.tiled, batch, space.low, space.high,
                                    space.input);
   policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, space.low, space.high,
                                    space.input);
-  return rollout(scenario, init, batch, ego_policy, opp_policy, semantics, options);
+  return rollout(scenario, start, ego_policy, opp_policy, semantics);
 }
 
 at::Tensor ego_observation(const at::Tensor& s_ego, const at::Tensor& s_opp) {
@@ -37,8 +53,17 @@ at::Tensor opp_observation(const at::Tensor& s_ego, const at::Tensor& s_opp) {
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       policies::Actor& ego_policy, policies::Actor& opp_policy,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
+  return rollout(scenario, initial_states(scenario, init, batch, options), ego_policy, opp_policy,
+                 semantics);
+}
+
+RolloutResult rollout(const envs::Scenario& scenario, const InitialStates& start,
+                      policies::Actor& ego_policy, policies::Actor& opp_policy,
+                      const stl::RobustnessOptions& semantics) {
   const envs::Game& game = *scenario.game;
-  auto [s_ego, s_opp] = scenario.initial_states(init, batch, options);  // [B, n] each
+  const int64_t batch = start.ego.size(0);
+  STLGAME_CHECK(start.opp.size(0) == batch, "both players' initial states have B rows");
+  at::Tensor s_ego = start.ego, s_opp = start.opp;  // [B, n] each
   const int64_t steps = scenario.horizon - 1;
   std::vector<at::Tensor> ego_states{s_ego}, opp_states{s_opp}, ego_actions, opp_actions;
   ego_states.reserve(steps + 1);

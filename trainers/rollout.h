@@ -35,7 +35,19 @@ struct RolloutResult {
   int64_t simulated_steps = 0;          // B * (T - 1) joint steps
 };
 
+// Both players' initial states [B, n]: a scenario pair's (Scenario::initial_states), or
+// those perturbed (a gradient BR's --init-noise).
+struct InitialStates {
+  at::Tensor ego, opp;
+};
+InitialStates initial_states(const envs::Scenario& scenario, int64_t init, int64_t batch,
+                             at::TensorOptions options);
+
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
+                      const PlayerBatch& ego, const PlayerBatch& opp,
+                      const stl::RobustnessOptions& semantics, at::TensorOptions options);
+// The same from given initial states (B rows: start.ego's).
+RolloutResult rollout(const envs::Scenario& scenario, const InitialStates& start,
                       const PlayerBatch& ego, const PlayerBatch& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options);
 
@@ -45,6 +57,9 @@ RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batc
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       policies::Actor& ego, policies::Actor& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options);
+RolloutResult rollout(const envs::Scenario& scenario, const InitialStates& start,
+                      policies::Actor& ego, policies::Actor& opp,
+                      const stl::RobustnessOptions& semantics);
 
 // The observations rollout() feeds each player: [own state, other's state] (unscaled).
 at::Tensor ego_observation(const at::Tensor& s_ego, const at::Tensor& s_opp);
