@@ -144,11 +144,12 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     const bool judged = exact_rows || last || epoch % options_.select_every == 0;
     std::optional<RolloutResult> r;
     if (!last || exact_rows) {
+      const InitialStates start = training_start();  // before the draw: both use `gen`
       r = sampled
-              ? play(training_start(),
+              ? play(start,
                      {&frozen, at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen)},
                      rollout_semantics)
-              : play(training_start(), every_component, rollout_semantics);
+              : play(start, every_component, rollout_semantics);
     }
     if (judged) {
       at::Tensor value;
