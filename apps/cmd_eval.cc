@@ -2,7 +2,8 @@
 // reports the hard robustness (mean +- std) and the satisfaction rate P(rho >= 0).
 //
 //   stlgame eval --scenario S --init i --ego POLICY --opp POLICY [--opp POLICY ...]
-//                --episodes 150 [--opp-noise 0.25] [--seed s] [--out FILE.json]
+//                --episodes 150 [--opp-noise 0.25] [--init-noise 0.05] [--seed s]
+//                [--out FILE.json]
 //                [--trajectories FILE.csv] [--plot FILE.png]
 //
 // POLICY is a run folder's selection, DIR:avg, DIR:avg=k, DIR:avg=i-j, DIR:br=k,
@@ -10,7 +11,9 @@
 // implementing the policy interface (docs/torchscript.md). Each episode row plays one mixture
 // component, drawn by weight at the start. With several --opp, the episodes are split among them:
 // episode e plays opponent e mod n. --opp-noise a adds U(-a, a) to every opponent action, then
-// clamps it to the action bounds. Evaluation runs in float64 through trainers::rollout.
+// clamps it to the action bounds. --init-noise s starts every episode from the pair's initial
+// states plus N(0, (s * observation_scale)^2) in each state component. Evaluation runs in
+// float64 through trainers::rollout.
 #include <ATen/ATen.h>
 
 #include <CLI/CLI.hpp>
@@ -152,6 +155,7 @@ struct EvalArgs {
   std::vector<std::string> opp;
   int64_t episodes = 150;
   double opp_noise = 0.0;
+  double init_noise = 0.0;
   uint64_t seed = 0;
   std::string out, plot, trajectories;
   int64_t plot_samples = 12;
@@ -204,6 +208,9 @@ void run_eval(EvalArgs args) {
   if (args.episodes < 1) throw UserError("--episodes must be >= 1");
   if (!(args.opp_noise >= 0) || !std::isfinite(args.opp_noise)) {
     throw UserError("--opp-noise must be >= 0");
+  }
+  if (!(args.init_noise >= 0) || !std::isfinite(args.init_noise)) {
+    throw UserError("--init-noise must be >= 0");
   }
   if (args.plot_samples < 0) throw UserError("--plot-samples must be >= 0");
   if (args.opp.empty()) throw UserError("--opp is required");
@@ -268,8 +275,13 @@ void run_eval(EvalArgs args) {
   auto split = std::make_unique<policies::SplitActor>(std::move(opp_actors), opp_members, batch);
   policies::NoisyActor opp_actor(std::move(split), args.opp_noise, space.low, space.high,
                                  at::detail::createCPUGenerator(args.seed + 1));
-  const trainers::RolloutResult r = trainers::rollout(
-      scenario, args.init, batch, *ego_actor, opp_actor, {stl::Semantics::kHard, 1.0}, options);
+  trainers::InitialStates initial = trainers::initial_states(scenario, args.init, batch, options);
+  if (args.init_noise > 0) {
+    at::Generator init_gen = at::detail::createCPUGenerator(args.seed + 2);
+    initial = trainers::perturbed(scenario, initial, args.init_noise, init_gen);
+  }
+  const trainers::RolloutResult r =
+      trainers::rollout(scenario, initial, *ego_actor, opp_actor, {stl::Semantics::kHard, 1.0});
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -282,6 +294,7 @@ void run_eval(EvalArgs args) {
   j["init"] = args.init;
   j["seed"] = args.seed;
   j["opp_noise"] = args.opp_noise;
+  j["init_noise"] = args.init_noise;
   j["ego"] = {{"policy", ego.text}, {"description", ego.description}};
   j["opp"] = nlohmann::json::array();
   std::printf("ego: %s\n", ego.description.c_str());
@@ -304,7 +317,12 @@ void run_eval(EvalArgs args) {
     std::snprintf(noise_text, sizeof noise_text, "opponent noise U(-%g, %g)", args.opp_noise,
                   args.opp_noise);
   }
-  const std::string noise = noise_text;
+  std::string noise = noise_text;
+  if (args.init_noise > 0) {
+    std::snprintf(noise_text, sizeof noise_text, ", initial-state noise %g x observation_scale",
+                  args.init_noise);
+    noise += noise_text;
+  }
   std::printf(
       "all: rho %.4f +- %.4f, satisfaction rate P(rho >= 0) %.1f%%, %lld episodes, %s, seed "
       "%llu\n",
@@ -326,8 +344,12 @@ void run_eval(EvalArgs args) {
   if (!args.plot.empty()) {
     const std::string script = std::string(STLGAME_SOURCE_DIR) + "/scripts/plot_eval.py";
     char title[160];
-    std::snprintf(title, sizeof title, "mean rho %.3f, P(rho>=0) %.0f%%, noise %g", all.mean,
-                  100 * all.rate, args.opp_noise);
+    char init_text[48] = "";
+    if (args.init_noise > 0) {
+      std::snprintf(init_text, sizeof init_text, ", init noise %g", args.init_noise);
+    }
+    std::snprintf(title, sizeof title, "mean rho %.3f, P(rho>=0) %.0f%%, noise %g%s", all.mean,
+                  100 * all.rate, args.opp_noise, init_text);
     const std::string cmd = "/usr/bin/python3 '" + script + "' --scenario '" + args.scenario +
                             "' --out '" + args.plot + "' '" + traj + "' --title '" + title +
                             "' >/dev/null 2>&1";
@@ -363,6 +385,10 @@ void register_eval_command(CLI::App& app) {
   cmd->add_option("--episodes", args->episodes, "episodes (batch rows)")->capture_default_str();
   cmd->add_option("--opp-noise", args->opp_noise,
                   "U(-a, a) added to the opponent's actions, then clamped to the bounds")
+      ->capture_default_str();
+  cmd->add_option("--init-noise", args->init_noise,
+                  "start every episode from the pair's initial states plus Gaussian noise of "
+                  "this std times observation_scale, per state component (both players)")
       ->capture_default_str();
   cmd->add_option("--seed", args->seed, "seed of the component draws and the noise")
       ->capture_default_str();

@@ -177,6 +177,7 @@ expect_error eval_range "--ego: BR 9 is out of range" eval --scenario "$configs/
 expect_error eval_brs "I must be <= J" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:brs=1-0" --opp "$tmp/run1:avg"
 expect_error eval_episodes "--episodes must be >= 1" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --episodes 0
 expect_error eval_noise "--opp-noise must be >= 0" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --opp-noise -1
+expect_error eval_init_noise "--init-noise must be >= 0" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --init-noise -0.5
 expect_error eval_init "initial condition 9 is out of range" eval --scenario "$configs/vehicles.yaml" --init 9 --ego "$tmp/run1:avg" --opp "$tmp/run1:avg"
 expect_error eval_too_few_episodes "--episodes 2 is fewer than the 3 opponents" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --opp "$tmp/opp.pt" --opp "$tmp/run1:br=0" --episodes 2
 expect_error eval_plot_nothing "--plot-samples 0 leaves nothing" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run1:avg" --opp "$tmp/run1:avg" --plot "$tmp/p.png" --plot-samples 0

@@ -52,4 +52,28 @@ for k in range(2):
     check(j["opp"][k], [v for o, v in rho.values() if o == k], f"opp {k}")
 print("ok: eval statistics match its per-episode CSV")
 PY
+# --init-noise s: every episode starts from the pair's states plus N(0, (s * scale)^2) in
+# each state component of both players; without it, from the pair's states exactly.
+"$bin" --threads 1 eval --scenario "$src/configs/vehicles.yaml" --init 0 --ego "$tmp/ego.pt" \
+  --opp "$tmp/run:avg" --episodes 200 --init-noise 0.05 --seed 4 --plot-samples 200 \
+  --trajectories "$tmp/init_noise.csv" --out "$tmp/init_noise.json" >/dev/null
+/usr/bin/python3 - "$src/configs/vehicles.yaml" "$tmp/init_noise.csv" "$tmp/init_noise.json" \
+  "$tmp/stats.csv" <<'PY'
+import csv, json, statistics, sys, yaml
+cfg = yaml.safe_load(open(sys.argv[1]))
+pair, scale = cfg["initial_conditions"][0], cfg["observation_scale"]
+names = ["x", "y", "delta", "v", "psi"]
+def starts(path):
+    return [r for r in csv.DictReader(open(path)) if r["t"] == "0"]
+rows = starts(sys.argv[2])
+assert len(rows) == 400, len(rows)
+assert json.load(open(sys.argv[3]))["init_noise"] == 0.05
+for i, name in enumerate(names):
+    z = [(float(r[name]) - pair[r["player"]][i]) / scale[i] for r in rows]
+    assert abs(statistics.mean(z)) < 0.01, (name, statistics.mean(z))
+    assert 0.045 < statistics.pstdev(z) < 0.055, (name, statistics.pstdev(z))
+for r in starts(sys.argv[4]):  # the run without --init-noise (init 0)
+    assert all(float(r[n]) == pair[r["player"]][i] for i, n in enumerate(names)), r
+print("ok: eval --init-noise perturbs the initial states by the asked std")
+PY
 echo "ok"

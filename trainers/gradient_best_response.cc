@@ -81,16 +81,8 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const InitialStates exact_start = initial_states(scenario, req.init, batch, options);
   const InitialStates judge_start =
       exact_rows ? exact_start : initial_states(scenario, req.init, restarts * components, options);
-  const at::Tensor noise_scale =
-      at::tensor(at::ArrayRef<double>(scenario.observation_scale), at::kDouble).to(options) *
-      options_.init_noise;
   auto training_start = [&]() {
-    if (!noisy_start) return exact_start;
-    auto noise = [&](const at::Tensor& s) {
-      // drawn on the CPU, where the generator lives
-      return s + at::randn(s.sizes(), gen, options.device(at::kCPU)).to(options) * noise_scale;
-    };
-    return InitialStates{noise(exact_start.ego), noise(exact_start.opp)};
+    return noisy_start ? perturbed(scenario, exact_start, options_.init_noise, gen) : exact_start;
   };
   // Exact expectation: row r * K + j plays component j (a tiled layout, dense GEMMs),
   // weighted by its FP weight.

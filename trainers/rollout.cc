@@ -24,6 +24,17 @@ InitialStates initial_states(const envs::Scenario& scenario, int64_t init, int64
   return {ego, opp};
 }
 
+InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& start, double noise,
+                        at::Generator& gen) {
+  const at::TensorOptions options = start.ego.options();
+  const at::Tensor scale =
+      at::tensor(at::ArrayRef<double>(scenario.observation_scale), at::kDouble).to(options) * noise;
+  auto add = [&](const at::Tensor& s) {
+    return s + at::randn(s.sizes(), gen, options.device(at::kCPU)).to(options) * scale;
+  };
+  return {add(start.ego), add(start.opp)};
+}
+
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       const PlayerBatch& ego, const PlayerBatch& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {

@@ -3,6 +3,7 @@
 // evaluation, exploitability and export checks all call it.
 #pragma once
 
+#include <ATen/core/Generator.h>
 #include <ATen/core/Tensor.h>
 
 #include "envs/scenario.h"
@@ -42,6 +43,10 @@ struct InitialStates {
 };
 InitialStates initial_states(const envs::Scenario& scenario, int64_t init, int64_t batch,
                              at::TensorOptions options);
+// `start` plus Gaussian noise of std noise * observation_scale in each state component of
+// both players, every row its own draw from `gen` (a CPU generator).
+InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& start, double noise,
+                        at::Generator& gen);
 
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       const PlayerBatch& ego, const PlayerBatch& opp,
