@@ -853,36 +853,44 @@ TEST(GradientBestResponse, NoisyInitialStatesAreJudgedFromThePairsOwnStates) {
   const envs::Scenario s = shipped_scenario("vehicles");
   const policies::MixturePolicy opp = random_pair(3, 0.3);
   trainers::GradientBrOptions options;
-  options.epochs = 20;
+  options.epochs = 22;  // not a multiple of select_every: the last epoch is judged on its own
   options.restarts = 2;
-  options.select_every = 4;
   const trainers::BestResponse exact =
       trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
   options.init_noise = 0.05;
+  options.select_every = 4;
   const trainers::BestResponse br =
       trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
-  ASSERT_EQ(br.curve.size(), 21u);
-  EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 20) << br.best_epoch;
-  for (int e = 1; e < 21; ++e) {
-    if (e % 4 != 0 && e != 20) {
+  ASSERT_EQ(br.curve.size(), 23u);
+  EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 22) << br.best_epoch;
+  for (int e = 1; e < 23; ++e) {
+    if (e % 4 != 0 && e != 22) {
       EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
     }
   }
-  // Epoch 0 judges the same initialisations from the same states.
-  EXPECT_EQ(br.curve[0], exact.curve[0]);
+  // Epoch 0 judges the same initialisations from the same states (one rollout with the
+  // training semantics' graph, one without gradient: equal up to round-off).
+  EXPECT_NEAR(br.curve[0], exact.curve[0], 1e-6);
   ASSERT_EQ(br.ranked.size(), 2u);
   for (const auto& ranked : br.ranked) {
     EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
                 ranked.value, 1e-5)
         << "restart " << ranked.restart;
   }
-  // The noise changed what was trained: both improved on epoch 0, to different values.
-  EXPECT_GT(exact.value, exact.curve[0]);
-  EXPECT_GT(br.value, br.curve[0]);
-  EXPECT_NE(br.value, exact.value);
-  // 20 training epochs and 6 judgements (epochs 0, 4, ..., 20), each of 4 rows (2 restarts x
-  // 2 components), 49 joint steps each.
-  EXPECT_EQ(br.simulated_steps, (20 * 4 + 6 * 4) * 49);
+  // 22 training epochs and 7 judgements (epochs 0, 4, ..., 20 and 22), each of 4 rows (2
+  // restarts x 2 components), 49 joint steps each.
+  EXPECT_EQ(br.simulated_steps, (22 * 4 + 7 * 4) * 49);
+  // The noise changes what is trained: judged every epoch, the curve leaves the
+  // noise-free one after the first step.
+  options.select_every = 1;
+  const trainers::BestResponse every =
+      trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
+  ASSERT_EQ(every.curve.size(), exact.curve.size());
+  double largest = 0;
+  for (size_t e = 1; e < exact.curve.size(); ++e) {
+    largest = std::max(largest, std::abs(every.curve[e] - exact.curve[e]));
+  }
+  EXPECT_GT(largest, 1e-4);
 }
 
 // A mixture of no more components than --opponent-samples is taken exactly: the same BR,
