@@ -814,6 +814,26 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
   EXPECT_NEAR(trainers::expected_robustness(s, 1, ego, opp, torch::kFloat), br.value, 1e-5);
 }
 
+// A BR of 2 restarts whose training rows are not the exact expectation (sampled opponents,
+// noisy initial states) is judged on it every `every` epochs and at the last: its curve
+// moves only there, and each restart's value is its policy's exact E[rho] against `opp`.
+void expect_judged_exactly(const trainers::BestResponse& br, const envs::Scenario& s,
+                           const policies::MixturePolicy& opp, int epochs, int every) {
+  ASSERT_EQ(br.curve.size(), static_cast<size_t>(epochs + 1));
+  EXPECT_TRUE(br.best_epoch % every == 0 || br.best_epoch == epochs) << br.best_epoch;
+  for (int e = 1; e <= epochs; ++e) {
+    if (e % every != 0 && e != epochs) {
+      EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
+    }
+  }
+  ASSERT_EQ(br.ranked.size(), 2u);
+  for (const auto& ranked : br.ranked) {
+    EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
+                ranked.value, 1e-5)
+        << "restart " << ranked.restart;
+  }
+}
+
 // With --opponent-samples the gradient comes from one draw per restart, but the restarts
 // are judged on the exact expectation, every select_every epochs and at the last: the
 // value is the returned policy's exact E[rho], not the best of many one-sample means.
@@ -827,19 +847,7 @@ TEST(GradientBestResponse, SampledOpponentsAreJudgedOnTheExactExpectation) {
   options.select_every = 4;
   const trainers::BestResponse br =
       trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
-  ASSERT_EQ(br.curve.size(), 21u);
-  EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 20) << br.best_epoch;
-  for (int e = 1; e < 21; ++e) {
-    if (e % 4 != 0 && e != 20) {
-      EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
-    }
-  }
-  ASSERT_EQ(br.ranked.size(), 2u);
-  for (const auto& ranked : br.ranked) {
-    EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
-                ranked.value, 1e-5)
-        << "restart " << ranked.restart;
-  }
+  expect_judged_exactly(br, s, opp, 20, 4);
   EXPECT_EQ(br.value, br.ranked[0].value);
   // 20 training epochs of 2 rows (2 restarts x 1 sample) and 6 judgements (epochs 0, 4,
   // ..., 20) of 4 rows (2 restarts x 2 components), 49 joint steps each.
@@ -861,22 +869,10 @@ TEST(GradientBestResponse, NoisyInitialStatesAreJudgedFromThePairsOwnStates) {
   options.select_every = 4;
   const trainers::BestResponse br =
       trainers::GradientBestResponse(options).train(br_request(s, opp, trainers::Role::kEgo, 5));
-  ASSERT_EQ(br.curve.size(), 23u);
-  EXPECT_TRUE(br.best_epoch % 4 == 0 || br.best_epoch == 22) << br.best_epoch;
-  for (int e = 1; e < 23; ++e) {
-    if (e % 4 != 0 && e != 22) {
-      EXPECT_EQ(br.curve[e], br.curve[e - 1]) << "epoch " << e;
-    }
-  }
+  expect_judged_exactly(br, s, opp, 22, 4);
   // Epoch 0 judges the same initialisations from the same states (one rollout with the
   // training semantics' graph, one without gradient: equal up to round-off).
   EXPECT_NEAR(br.curve[0], exact.curve[0], 1e-6);
-  ASSERT_EQ(br.ranked.size(), 2u);
-  for (const auto& ranked : br.ranked) {
-    EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
-                ranked.value, 1e-5)
-        << "restart " << ranked.restart;
-  }
   // 22 training epochs and 7 judgements (epochs 0, 4, ..., 20 and 22), each of 4 rows (2
   // restarts x 2 components), 49 joint steps each.
   EXPECT_EQ(br.simulated_steps, (22 * 4 + 7 * 4) * 49);
