@@ -275,7 +275,7 @@ void run_eval(EvalArgs args) {
   auto split = std::make_unique<policies::SplitActor>(std::move(opp_actors), opp_members, batch);
   policies::NoisyActor opp_actor(std::move(split), args.opp_noise, space.low, space.high,
                                  at::detail::createCPUGenerator(args.seed + 1));
-  trainers::InitialStates initial = trainers::initial_states(scenario, args.init, batch, options);
+  envs::InitialStates initial = scenario.initial_states(args.init, batch, options);
   if (args.init_noise > 0) {
     at::Generator init_gen = at::detail::createCPUGenerator(args.seed + 2);
     initial = trainers::perturbed(scenario, initial, args.init_noise, init_gen);

@@ -183,8 +183,8 @@ Scenario load_scenario(const std::string& path) {
   return parse_scenario(io::read_text_file(path), path);
 }
 
-std::pair<at::Tensor, at::Tensor> Scenario::initial_states(int64_t index, int64_t batch,
-                                                           at::TensorOptions options) const {
+InitialStates Scenario::initial_states(int64_t index, int64_t batch,
+                                       at::TensorOptions options) const {
   if (index < 0 || index >= static_cast<int64_t>(initial_conditions.size())) {
     throw UserError("initial condition " + std::to_string(index) + " is out of range: scenario '" +
                     name + "' has " + std::to_string(initial_conditions.size()) + " (0.." +

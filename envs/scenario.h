@@ -31,6 +31,12 @@ struct InitialCondition {
   std::vector<double> opp;
 };
 
+// Both players' initial states [B, n]: a pair's (Scenario::initial_states), or those
+// perturbed (trainers::perturbed, for --init-noise).
+struct InitialStates {
+  at::Tensor ego, opp;
+};
+
 struct Scenario {
   std::string name;
   std::string game_name;
@@ -50,8 +56,7 @@ struct Scenario {
   std::string source_text;  // the YAML as read, for the run folder
 
   // [B, n] ego and opponent initial states of pair `index` (UserError if out of range).
-  std::pair<at::Tensor, at::Tensor> initial_states(int64_t index, int64_t batch,
-                                                   at::TensorOptions options) const;
+  InitialStates initial_states(int64_t index, int64_t batch, at::TensorOptions options) const;
 };
 
 // Reads and validates a scenario. Every problem is a UserError that names the field:

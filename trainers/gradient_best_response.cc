@@ -78,9 +78,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     out.simulated_steps += r.simulated_steps;
     return r;
   };
-  const InitialStates exact_start = initial_states(scenario, req.init, batch, options);
+  const InitialStates exact_start = scenario.initial_states(req.init, batch, options);
   const InitialStates judge_start =
-      exact_rows ? exact_start : initial_states(scenario, req.init, restarts * components, options);
+      exact_rows ? exact_start : scenario.initial_states(req.init, restarts * components, options);
   auto training_start = [&]() {
     return noisy_start ? perturbed(scenario, exact_start, options_.init_noise, gen) : exact_start;
   };

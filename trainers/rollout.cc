@@ -18,12 +18,6 @@ ActionSpace action_space(const envs::Scenario& scenario, at::TensorOptions optio
           {at::cat({own_scale, own_scale}), scenario.observation_squash}};
 }
 
-InitialStates initial_states(const envs::Scenario& scenario, int64_t init, int64_t batch,
-                             at::TensorOptions options) {
-  auto [ego, opp] = scenario.initial_states(init, batch, options);
-  return {ego, opp};
-}
-
 InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& start, double noise,
                         at::Generator& gen) {
   const at::TensorOptions options = start.ego.options();
@@ -38,7 +32,7 @@ InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& sta
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       const PlayerBatch& ego, const PlayerBatch& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
-  return rollout(scenario, initial_states(scenario, init, batch, options), ego, opp, semantics,
+  return rollout(scenario, scenario.initial_states(init, batch, options), ego, opp, semantics,
                  options);
 }
 
@@ -64,7 +58,7 @@ at::Tensor opp_observation(const at::Tensor& s_ego, const at::Tensor& s_opp) {
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       policies::Actor& ego_policy, policies::Actor& opp_policy,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
-  return rollout(scenario, initial_states(scenario, init, batch, options), ego_policy, opp_policy,
+  return rollout(scenario, scenario.initial_states(init, batch, options), ego_policy, opp_policy,
                  semantics);
 }
 

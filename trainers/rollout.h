@@ -36,13 +36,7 @@ struct RolloutResult {
   int64_t simulated_steps = 0;          // B * (T - 1) joint steps
 };
 
-// Both players' initial states [B, n]: a scenario pair's (Scenario::initial_states), or
-// those perturbed (a gradient BR's --init-noise).
-struct InitialStates {
-  at::Tensor ego, opp;
-};
-InitialStates initial_states(const envs::Scenario& scenario, int64_t init, int64_t batch,
-                             at::TensorOptions options);
+using envs::InitialStates;  // (envs/scenario.h)
 // `start` plus Gaussian noise of std noise * observation_scale in each state component of
 // both players, every row its own draw from `gen` (a CPU generator).
 InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& start, double noise,

@@ -47,7 +47,7 @@ static int one_input(const uint8_t* data, size_t size) {
     }
     // The tensors a run would start from.
     const auto states = s.initial_states(0, 1, at::TensorOptions().dtype(at::kDouble));
-    if (states.first.size(1) != static_cast<int64_t>(n)) fail("initial tensor");
+    if (states.ego.size(1) != static_cast<int64_t>(n)) fail("initial tensor");
   } catch (const stlgame::UserError& e) {
     stlgame::fuzz::check_message(e);
   }
