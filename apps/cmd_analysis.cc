@@ -72,6 +72,7 @@ struct ExploitArgs {
   int tail = 1;                     // the mean of the last `tail` averages up to the iteration
   int best_of = 0;                  // > 0: the best logged of the last `best_of` iterations
   std::string refined;              // a `stlgame refine` folder: its profile instead
+  int64_t noise_samples = 0;        // stochastic runs: the check's noise sequences (0: the run's)
   std::string out;
 };
 
@@ -105,6 +106,11 @@ void run_exploit(const ExploitArgs& args) {
     throw UserError("--population-members needs --from-population");
   }
   if (args.opponent_samples < 0) throw UserError("--opponent-samples must be >= 0");
+  if (args.noise_samples < 0) throw UserError("--noise-samples must be >= 0");
+  if (args.noise_samples > 0 && config.action_noise == 0) {
+    throw UserError("--noise-samples applies to runs with --action-noise only: " + dir +
+                    "'s members are deterministic");
+  }
   if (!args.temperature.empty()) check_temperatures(args.temperature);
   // (after the cheap checks: it reads both populations for their checksum)
   const std::optional<RefinedFolder> source =
@@ -161,6 +167,11 @@ void run_exploit(const ExploitArgs& args) {
   options.warm_from_best_member = args.from_population;
   options.warm_members = static_cast<size_t>(args.population_members);
   options.keep_restarts = 1;  // the check measures its BRs; it grows no population
+  // Stochastic members play with their noise, on a bank drawn from the check's seed, not
+  // the run's (the averages were solved on the run's); the fresh BRs play
+  // deterministically, as a best response may.
+  options.deterministic_best_responses = true;
+  if (args.noise_samples > 0) options.noise_samples = args.noise_samples;
   trainers::StlFspProblem problem(scenario, oracle, options, "");
   problem.load_populations_from(dir + "/policies", run.population_size(k));
   if (refined) {  // RefinedFolder::open checked that they refine these populations
@@ -188,6 +199,13 @@ void run_exploit(const ExploitArgs& args) {
                "[exploit] training fresh BRs (%d restarts from scratch + %d from the best "
                "population members x %d epochs, each under %zu training semantics) against %s\n",
                args.restarts, seeded, br.epochs, br.train_semantics.size(), against.c_str());
+  if (config.action_noise > 0) {
+    std::fprintf(stderr,
+                 "[exploit] the members play with action noise of std %g, expectations over "
+                 "%lld fresh noise sequences (seed %llu); the fresh BRs play deterministically\n",
+                 config.action_noise, static_cast<long long>(options.noise_samples),
+                 static_cast<unsigned long long>(args.seed));
+  }
   // Iteration k of the same loop, from the averages it started with, computes exactly the
   // quantities the run logged; the averaging update that would follow is not needed.
   const trainers::IterationSummary s =
@@ -211,6 +229,9 @@ void run_exploit(const ExploitArgs& args) {
   j["train_semantics"] = semantics_json(br.train_semantics);  // best_semantics_* index it
   j["epochs"] = br.epochs;
   j["opponent_samples"] = br.opponent_samples;
+  j["action_noise"] = config.action_noise;  // the members' (the fresh BRs play without)
+  j["noise_samples"] =
+      config.action_noise > 0 ? nlohmann::json(options.noise_samples) : nlohmann::json(nullptr);
   j["seed"] = args.seed;
   // the run's own estimate, of its own averages only
   const bool logged = k < done && weights_file.empty() && first == k;
@@ -384,6 +405,7 @@ void write_refine_curve(const std::string& path, const trainers::RefinedProfile&
 void run_refine(const RefineArgs& args) {
   const auto start = std::chrono::steady_clock::now();
   const RunFolder run = RunFolder::open(args.run);
+  run.refuse_stochastic("refine");
   const FspConfig& config = run.config;
   const int k = run.iteration(args.iteration);
   if (args.epochs < 1) throw UserError("--epochs must be >= 1");
@@ -591,6 +613,9 @@ void register_exploit_command(CLI::App& app) {
                   "train the fresh BRs with LSE at these temperatures (e.g. 10,30,100: every "
                   "initialisation once at each; default: the run's training semantics)")
       ->delimiter(',');
+  cmd->add_option("--noise-samples", args->noise_samples,
+                  "a run with --action-noise: the noise sequences a player of the check's "
+                  "expectations, drawn from --seed (default: as many as the run's)");
   CLI::Option* weights =
       cmd->add_option("--weights", args->weights,
                       "check these mixtures of the iteration's populations instead of the run's "

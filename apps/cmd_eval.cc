@@ -84,6 +84,7 @@ PolicySource load_source(const std::string& text, Role role, const envs::Scenari
                         "' is not a run folder (no config.yaml)");
       }
       const RunFolder run = RunFolder::open(dir);
+      run.refuse_stochastic("eval");
       const envs::Scenario& theirs = run.scenario;
       if (theirs.name != scenario.name || theirs.game->state_dim() != scenario.game->state_dim() ||
           theirs.game->action_dim() != scenario.game->action_dim()) {

@@ -44,6 +44,7 @@ void run_export(const ExportArgs& args) {
   const Role role = parse_role(args.role, "--role");
   io::check_writable(args.out, "--out");
   const RunFolder run = RunFolder::open(args.run);
+  run.refuse_stochastic("export");
   RunSelection sel;
   const char* flag = args.br >= 0            ? "--br"
                      : !args.weights.empty() ? "--weights"
@@ -85,6 +86,7 @@ void run_br(const BrArgs& args) {
   const Role other = role == Role::kEgo ? Role::kOpp : Role::kEgo;
   io::check_writable(args.out, "--out");
   const RunFolder run = RunFolder::open(args.run);
+  run.refuse_stochastic("br");
   const RunSelection sel = parse_run_selection(args.against, "--against");
   trainers::GradientBrOptions br = run.br;
   if (args.epochs != -1) br.epochs = args.epochs;

@@ -108,9 +108,14 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const at::Tensor ego_rows = ego.sample_rows(n, gen);
   const at::Tensor opp_rows = opp.sample_rows(n, gen);
   const auto ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
-  const trainers::RolloutResult r =
-      trainers::rollout(scenario, config.init, n, {&ego_stack, ego_rows}, {&opp_stack, opp_rows},
-                        {stl::Semantics::kHard, 1.0}, options);
+  trainers::PlayerBatch ego_batch{&ego_stack, ego_rows}, opp_batch{&opp_stack, opp_rows};
+  if (config.action_noise > 0) {  // stochastic components: each sample draws its own noise
+    const std::vector<int64_t> size{n, scenario.horizon - 1, scenario.game->action_dim()};
+    ego_batch.noise = (at::randn(size, gen, at::kDouble) * config.action_noise).to(options);
+    opp_batch.noise = (at::randn(size, gen, at::kDouble) * config.action_noise).to(options);
+  }
+  const trainers::RolloutResult r = trainers::rollout(
+      scenario, config.init, n, ego_batch, opp_batch, {stl::Semantics::kHard, 1.0}, options);
   const auto pos = scenario.game->position_indices();
   std::ostringstream out;
   out << "sample,ego_component,opp_component,rho,t,player";
@@ -432,9 +437,18 @@ void register_fsp_command(CLI::App& app) {
                   "of this std times observation_scale, per state component and row, drawn "
                   "each epoch (0: the pair's exact states); judged on the exact states")
       ->capture_default_str();
+  cmd->add_option("--action-noise", c.action_noise,
+                  "stochastic components: every policy of both populations adds Gaussian "
+                  "noise of this std to its pre-squash action each step, and BRs train "
+                  "through it (0: deterministic; docs/fsp.md)")
+      ->capture_default_str();
+  cmd->add_option("--noise-samples", c.noise_samples,
+                  "with --action-noise: noise sequences a player over which every expectation "
+                  "is taken, the same for every pair of policies")
+      ->capture_default_str();
   cmd->add_option("--select-every", c.select_every,
-                  "with --opponent-samples or --init-noise: judge the restarts on the exact "
-                  "expectation every N epochs (and the last)")
+                  "with --opponent-samples, --init-noise or --action-noise: judge the restarts "
+                  "on the exact expectation every N epochs (and the last)")
       ->capture_default_str();
   cmd->add_option("--hidden", c.hidden, "LSTM hidden size")->capture_default_str();
   cmd->add_option("--dtype", c.dtype, "float32 | float64")->capture_default_str();

@@ -70,6 +70,8 @@ void visit(Self& c, Visitor&& v) {
   v("temperature", c.temperature);
   v("opponent_samples", c.opponent_samples);
   v("init_noise", c.init_noise);
+  v("action_noise", c.action_noise);
+  v("noise_samples", c.noise_samples);
   v("select_every", c.select_every);
   v("hidden", c.hidden);
   v("dtype", c.dtype);
@@ -187,6 +189,15 @@ void FspConfig::validate() const {
   if (!(init_noise >= 0) || !std::isfinite(init_noise)) {
     throw UserError("--init-noise must be >= 0 and finite");
   }
+  if (!(action_noise >= 0) || !std::isfinite(action_noise)) {
+    throw UserError("--action-noise must be >= 0 and finite");
+  }
+  if (noise_samples < 1) throw UserError("--noise-samples must be >= 1");
+  if (action_noise > 0 && br != "grad") {
+    throw UserError(
+        "--action-noise applies to --br grad only: PPO's best responses are the means of "
+        "its Gaussian policies");
+  }
   if (select_every < 1) throw UserError("--select-every must be >= 1");
   if (hidden < 1) throw UserError("--hidden must be >= 1");
   if (dtype != "float32" && dtype != "float64") {
@@ -249,12 +260,16 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
     const bool ppo_key = key.rfind("ppo_", 0) == 0;
     const bool grad_key = key == "lr" || key == "train_semantics" || key == "temperature" ||
                           key == "warm_start_from" || key == "warm_start_members" ||
-                          key == "keep_restarts" || key == "init_noise" || key == "select_every";
+                          key == "keep_restarts" || key == "init_noise" || key == "select_every" ||
+                          key == "noise_samples";
     const bool budget_key = key == "epochs" || key == "restarts" || key == "opponent_samples";
-    if (key == "select_every" && opponent_samples == 0 && init_noise == 0) {
+    if (key == "select_every" && opponent_samples == 0 && init_noise == 0 && action_noise == 0) {
       throw UserError(
-          "--select-every applies with --opponent-samples or --init-noise only: with the "
-          "exact expectation every epoch is judged");
+          "--select-every applies with --opponent-samples, --init-noise or --action-noise only: "
+          "with the exact expectation every epoch is judged");
+    }
+    if (key == "noise_samples" && action_noise == 0) {
+      throw UserError("--noise-samples applies with --action-noise only");
     }
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

@@ -49,7 +49,12 @@ struct FspConfig {
   // > 0: gradient BRs train from the pair's initial states plus Gaussian noise of this std
   // times observation_scale, per state component (GradientBrOptions::init_noise)
   double init_noise = 0;
-  // with opponent_samples or init_noise: epochs between exact judgements
+  // > 0: stochastic components with --br grad: every population member plays with per-step
+  // Gaussian noise of this std on its pre-squash action, expectations taken over
+  // noise_samples sequences a player (trainers::StlFspOptions::action_noise)
+  double action_noise = 0;
+  int64_t noise_samples = 8;
+  // with opponent_samples, init_noise or action_noise: epochs between exact judgements
   int select_every = 10;
   int64_t hidden = 32;
   std::string dtype = "float32";

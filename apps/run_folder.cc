@@ -79,6 +79,8 @@ trainers::StlFspOptions fsp_options(const FspConfig& c) {
   o.warm_from_best_member = c.warm_start && c.warm_start_from == "best";
   o.warm_members = static_cast<size_t>(c.warm_start_members);
   o.keep_restarts = static_cast<size_t>(c.keep_restarts);
+  o.action_noise = c.action_noise;
+  o.noise_samples = c.noise_samples;
   return o;
 }
 
@@ -161,6 +163,16 @@ trainers::FspState read_state(const std::string& dir, size_t members_per_iterati
                     " members per iteration + 1 = " + std::to_string(n) + " weights expected)");
   }
   return state;
+}
+
+void RunFolder::refuse_stochastic(const std::string& command) const {
+  if (config.action_noise == 0) return;
+  char noise[32];
+  std::snprintf(noise, sizeof noise, "%g", config.action_noise);
+  throw UserError("stlgame " + command +
+                  " does not play stochastic components yet: the members of " + dir +
+                  " add action noise of std " + noise +
+                  " (--action-noise); fsp, exploit and meta-game play them with it");
 }
 
 RunFolder RunFolder::open(const std::string& dir) {

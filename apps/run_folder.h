@@ -99,6 +99,9 @@ struct RunFolder {
 
   // UserError if `dir` is not a run folder or its files do not read.
   static RunFolder open(const std::string& dir);
+  // UserError naming `command` if this run's members are stochastic (--action-noise): only
+  // fsp, exploit and meta-game play them with their noise so far.
+  void refuse_stochastic(const std::string& command) const;
 
   // The iteration a command's --iteration names: `requested` (-1: the final averages,
   // done()); UserError if it is past the finished iterations.

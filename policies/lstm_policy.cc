@@ -5,6 +5,7 @@
 #include <torch/csrc/autograd/custom_function.h>
 #include <torch/serialize.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -353,8 +354,21 @@ at::Tensor LstmEpisode::squash(const at::Tensor& u) const { return mid_ + half_ 
 
 at::Tensor LstmEpisode::act(const at::Tensor& obs) {
   const at::Tensor x = observation_input(obs);
+  if (noise_.defined()) {
+    STLGAME_CHECK(noise_t_ < noise_.size(1), "more steps than the action noise has");
+    return squash(pre_squash_input(x) + noise_.select(1, noise_t_++));
+  }
   if (fused_step_available(x, w_)) return fused_step(x, /*squash=*/true);
   return squash(pre_squash_input(x));
+}
+
+void LstmEpisode::set_action_noise(at::Tensor noise) {
+  if (noise.defined()) {
+    STLGAME_CHECK(noise.dim() == 3 && noise.size(0) == h_.size(0) && noise.size(2) == half_.size(0),
+                  "action noise is [B, steps, m]");
+  }
+  noise_ = std::move(noise);
+  noise_t_ = 0;
 }
 
 at::Tensor LstmEpisode::to_state_order(const at::Tensor& x) const {
@@ -491,6 +505,10 @@ at::Tensor sample_components(const std::vector<double>& weights, int64_t batch,
   if (weights.size() == 1) return at::zeros({batch}, at::kLong);
   return at::multinomial(at::tensor(at::ArrayRef<double>(weights), at::kDouble), batch,
                          /*replacement=*/true, gen);
+}
+
+bool MixturePolicy::stochastic() const {
+  return std::any_of(noise.begin(), noise.end(), [](double s) { return s != 0.0; });
 }
 
 }  // namespace stlgame::policies

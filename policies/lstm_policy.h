@@ -96,6 +96,11 @@ class LstmEpisode final : public Actor {
   at::Tensor squash(const at::Tensor& u) const;
   at::Tensor hidden() const;  // [B, H], after the last step, in the caller's row order
   const at::Tensor& half_range() const { return half_; }
+  // A stochastic policy: from now on, step t acts squash(pre_squash(obs) + noise[:, t]),
+  // noise [B, steps, m] in the caller's row order (already scaled by the std), so the
+  // gradient reaches the parameters through the noisy action (reparameterization).
+  // Undefined: deterministic again.
+  void set_action_noise(at::Tensor noise);
 
  private:
   at::Tensor fused_step(const at::Tensor& obs, bool squash);  // the CPU path of both
@@ -119,6 +124,8 @@ class LstmEpisode final : public Actor {
   at::Tensor order_, inverse_;
   at::Tensor h_, c_;  // [B, H]; kGroups: in sorted order
   at::Tensor mid_, half_, inv_scale_, tanh_inv_scale_;
+  at::Tensor noise_;     // set_action_noise's [B, steps, m], or undefined
+  int64_t noise_t_ = 0;  // the next step's slice of noise_
 };
 
 // The Gaussian variant, PPO's actor-critic. The same LSTM and head as the deterministic
@@ -194,6 +201,12 @@ at::Tensor sample_components(const std::vector<double>& weights, int64_t batch, 
 struct MixturePolicy {
   LstmStack stack;
   std::vector<double> weights;  // sums to 1, one per component
+  // Per component, the std of the Gaussian noise it adds to its pre-squash action every
+  // step (stochastic components, trainers::NoiseBank); empty: every component deterministic.
+  std::vector<double> noise{};
+
+  double component_noise(size_t c) const { return noise.empty() ? 0.0 : noise[c]; }
+  bool stochastic() const;
 
   at::Tensor sample_rows(int64_t batch, at::Generator& gen) const {
     return sample_components(weights, batch, gen);

@@ -85,7 +85,7 @@ expect_error fsp_entropy_equilibria "--nash-entropy-gap and --nash-equilibria 4 
 expect_error fsp_step_big "--nash-step must be in (0, 1]" fsp --scenario "$configs/vehicles.yaml" --averaging nash --nash-step 1.5 --out "$tmp/run_keep"
 expect_error fsp_temperature "--temperature must be > 0" fsp --scenario "$configs/vehicles.yaml" --temperature 10,-3 --out "$tmp/run_keep"
 expect_error fsp_temperatures_hard "--temperature with several values needs --train-semantics lse" fsp --scenario "$configs/vehicles.yaml" --train-semantics hard --temperature 10,30 --out "$tmp/run_keep"
-expect_error fsp_select_exact "--select-every applies with --opponent-samples or --init-noise only" fsp --scenario "$configs/vehicles.yaml" --select-every 5 --out "$tmp/run_keep"
+expect_error fsp_select_exact "--select-every applies with --opponent-samples, --init-noise or --action-noise only" fsp --scenario "$configs/vehicles.yaml" --select-every 5 --out "$tmp/run_keep"
 expect_error fsp_init_noise_negative "--init-noise must be >= 0 and finite" fsp --scenario "$configs/vehicles.yaml" --init-noise -0.1 --out "$tmp/run_keep"
 expect_error fsp_init_noise_ppo "--init-noise applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --init-noise 0.05 --out "$tmp/run_keep"
 expect_error fsp_select_zero "--select-every must be >= 1" fsp --scenario "$configs/vehicles.yaml" --opponent-samples 4 --select-every 0 --out "$tmp/run_keep"

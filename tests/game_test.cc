@@ -815,10 +815,12 @@ TEST(GradientBestResponse, ImprovesOnItsInitialPolicy) {
 }
 
 // A BR of 2 restarts whose training rows are not the exact expectation (sampled opponents,
-// noisy initial states) is judged on it every `every` epochs and at the last: its curve
-// moves only there, and each restart's value is its policy's exact E[rho] against `opp`.
+// noisy initial states, stochastic players) is judged on it every `every` epochs and at the
+// last: its curve moves only there, and each restart's value is its policy's exact E[rho]
+// against `opp` (stochastic players: on `bank`, the trainee with noise std `trainee_noise`).
 void expect_judged_exactly(const trainers::BestResponse& br, const envs::Scenario& s,
-                           const policies::MixturePolicy& opp, int epochs, int every) {
+                           const policies::MixturePolicy& opp, int epochs, int every,
+                           const trainers::NoiseBank* bank = nullptr, double trainee_noise = 0) {
   ASSERT_EQ(br.curve.size(), static_cast<size_t>(epochs + 1));
   EXPECT_TRUE(br.best_epoch % every == 0 || br.best_epoch == epochs) << br.best_epoch;
   for (int e = 1; e <= epochs; ++e) {
@@ -828,7 +830,8 @@ void expect_judged_exactly(const trainers::BestResponse& br, const envs::Scenari
   }
   ASSERT_EQ(br.ranked.size(), 2u);
   for (const auto& ranked : br.ranked) {
-    EXPECT_NEAR(trainers::expected_robustness(s, 1, {ranked.policy, {1.0}}, opp, torch::kFloat),
+    const policies::MixturePolicy trainee{ranked.policy, {1.0}, {trainee_noise}};
+    EXPECT_NEAR(trainers::expected_robustness(s, 1, trainee, opp, torch::kFloat, nullptr, bank),
                 ranked.value, 1e-5)
         << "restart " << ranked.restart;
   }
@@ -887,6 +890,132 @@ TEST(GradientBestResponse, NoisyInitialStatesAreJudgedFromThePairsOwnStates) {
     largest = std::max(largest, std::abs(every.curve[e] - exact.curve[e]));
   }
   EXPECT_GT(largest, 1e-4);
+}
+
+// Stochastic components: an LSTM step with action noise acts squash(pre_squash + noise_t),
+// the noise of step t at step t, in the caller's row order (here kGroups, which sorts the
+// rows by component internally).
+TEST(StochasticComponents, NoisyActionIsTheSquashOfThePreSquashPlusTheNoise) {
+  at::Generator gen = at::detail::createCPUGenerator(3);
+  const policies::LstmStack stack = policies::LstmStack::random(2, {10, 2, 8}, gen, torch::kFloat);
+  const at::Tensor rows = torch::tensor({1, 0, 1}, torch::kLong);
+  const at::Tensor low = torch::tensor({-0.4, -2.0}), high = torch::tensor({0.4, 3.0});
+  const policies::ObservationInput input{torch::ones({10}), false};
+  policies::LstmEpisode noisy(stack, rows, false, 3, low, high, input);
+  policies::LstmEpisode mean(stack, rows, false, 3, low, high, input);
+  const at::Tensor noise = at::randn({3, 2, 2}, gen) * 0.5;
+  noisy.set_action_noise(noise);
+  for (int64_t t = 0; t < 2; ++t) {
+    const at::Tensor obs = at::randn({3, 10}, gen);
+    const at::Tensor a = noisy.act(obs);
+    const at::Tensor u = mean.pre_squash(obs);
+    EXPECT_TRUE(torch::allclose(a, mean.squash(u + noise.select(1, t)), 1e-6, 1e-6)) << t;
+    EXPECT_GT((a - mean.squash(u)).abs().max().item<double>(), 1e-3) << "step " << t;
+  }
+}
+
+// pair_robustness of stochastic components is the mean over the bank's S sequences of the
+// pair's rollouts with sample s of both players' noise, each scaled by its component's std;
+// with every std 0 it is the deterministic payoff.
+TEST(StochasticComponents, PairRobustnessIsTheMeanOverTheBank) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy ego = random_pair(11, 0.5), opp = random_pair(12, 0.5);
+  const trainers::NoiseBank bank = trainers::NoiseBank::draw(s, 3, 7, torch::kFloat);
+  ASSERT_EQ(bank.samples(), 3);
+  ASSERT_EQ(bank.ego.sizes(), at::IntArrayRef({3, 49, 2}));
+  const trainers::PairBatch pairs{{0, 1, 1}, {1, 0, 1}, {1, 1, 1}};
+  const std::vector<double> ego_std{0.3, 0.1}, opp_std{0.0, 0.2};
+  const std::vector<double> got = trainers::pair_robustness(
+      s, 1, ego.stack, opp.stack, pairs, torch::kFloat, nullptr, {&bank, ego_std, opp_std});
+  ASSERT_EQ(got.size(), 3u);
+  for (size_t p = 0; p < 3; ++p) {
+    const int64_t i = pairs.ego_rows[p], j = pairs.opp_rows[p];
+    double sum = 0;
+    for (int64_t k = 0; k < 3; ++k) {
+      const policies::LstmStack e = ego.stack.slice(i, 1), o = opp.stack.slice(j, 1);
+      trainers::PlayerBatch eb{&e}, ob{&o};
+      eb.noise = bank.ego.narrow(0, k, 1) * ego_std[i];
+      ob.noise = bank.opp.narrow(0, k, 1) * opp_std[j];
+      torch::NoGradGuard no_grad;
+      sum += trainers::rollout(s, 1, 1, eb, ob, {stl::Semantics::kHard, 1.0}, torch::kFloat)
+                 .robustness.rho.item<double>();
+    }
+    EXPECT_NEAR(got[p], sum / 3, 1e-5) << "pair " << p;
+  }
+  const std::vector<double> exact =
+      trainers::pair_robustness(s, 1, ego.stack, opp.stack, pairs, torch::kFloat);
+  EXPECT_GT(std::abs(got[0] - exact[0]) + std::abs(got[1] - exact[1]), 1e-4)
+      << "the noise changes the payoffs";
+  const std::vector<double> zero = trainers::pair_robustness(
+      s, 1, ego.stack, opp.stack, pairs, torch::kFloat, nullptr, {&bank, {0.0, 0.0}, {0.0, 0.0}});
+  EXPECT_EQ(zero, exact);
+}
+
+// A BR against a stochastic mixture, itself stochastic, trains on fresh noise each epoch
+// but is judged on the bank every select_every epochs and at the last: each restart's value
+// is its policy's U against the mixture on the bank, as the restricted game takes it.
+TEST(GradientBestResponse, StochasticPlayersAreJudgedOnTheBank) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  policies::MixturePolicy opp = random_pair(3, 0.3);
+  opp.noise = {0.2, 0.4};
+  const trainers::NoiseBank bank = trainers::NoiseBank::draw(s, 2, 9, torch::kFloat);
+  trainers::GradientBrOptions options;
+  options.epochs = 14;
+  options.restarts = 2;
+  options.select_every = 4;
+  for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
+    trainers::BrRequest req = br_request(s, opp, role, 5);
+    req.noise_bank = &bank;
+    req.trainee_noise = 0.3;
+    const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
+    if (role == trainers::Role::kEgo) {
+      expect_judged_exactly(br, s, opp, 14, 4, &bank, 0.3);
+    } else {
+      for (const auto& ranked : br.ranked) {
+        const policies::MixturePolicy trainee{ranked.policy, {1.0}, {0.3}};
+        EXPECT_NEAR(
+            -trainers::expected_robustness(s, 1, opp, trainee, torch::kFloat, nullptr, &bank),
+            ranked.value, 1e-5)
+            << "opponent, restart " << ranked.restart;
+      }
+    }
+    // 14 training epochs of 4 rows (2 restarts x 2 components) and 5 judgements (epochs 0,
+    // 4, 8, 12 and 14) of 8 rows (2 restarts x 2 components x 2 samples), 49 steps each.
+    EXPECT_EQ(br.simulated_steps, (14 * 4 + 5 * 8) * 49);
+  }
+  // A deterministic trainee against the stochastic mixture: judged the same way.
+  trainers::BrRequest req = br_request(s, opp, trainers::Role::kEgo, 5);
+  req.noise_bank = &bank;
+  expect_judged_exactly(trainers::GradientBestResponse(options).train(req), s, opp, 14, 4, &bank);
+}
+
+// An FSP iteration with stochastic members: the BRs' judged values are the logged
+// U(BR, avg), on the same bank as the restricted game; the check's problem
+// (deterministic_best_responses) adds deterministic members.
+TEST(StlFspProblem, StochasticMembersShareOneBank) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  trainers::GradientBrOptions br = one_restart(3);
+  br.hidden = 8;
+  const trainers::GradientBestResponse oracle(br);
+  trainers::StlFspOptions options{1, 5, false, br.hidden, torch::kFloat};
+  options.action_noise = 0.3;
+  options.noise_samples = 2;
+  trainers::StlFspProblem problem(s, oracle, options, "");
+  const trainers::IterationSummary it = trainers::play_iteration(problem, {1.0}, {1.0}, 0);
+  EXPECT_NEAR(it.br_ego_value, problem.last_best_response(trainers::Role::kEgo).value, 1e-5);
+  EXPECT_NEAR(it.br_opp_value, -problem.last_best_response(trainers::Role::kOpp).value, 1e-5);
+  const policies::MixturePolicy avg = problem.mixture(trainers::Role::kEgo, {0.5, 0.5});
+  EXPECT_EQ(avg.noise, (std::vector<double>{0.3, 0.3}));
+  // The restricted game is on the bank too: U(avg, avg) is its weighted mean.
+  const std::vector<double> a = problem.payoff_matrix();
+  ASSERT_EQ(a.size(), 4u);
+  const double u = problem.utility({0.5, 0.5}, {0.5, 0.5});
+  EXPECT_NEAR(u, 0.25 * (a[0] + a[1] + a[2] + a[3]), 1e-5);
+  options.deterministic_best_responses = true;
+  trainers::StlFspProblem check(s, oracle, options, "");
+  trainers::play_iteration(check, {1.0}, {1.0}, 0);
+  EXPECT_EQ(check.mixture(trainers::Role::kEgo, {0.0, 1.0}).noise, (std::vector<double>{0.0}));
+  EXPECT_EQ(check.mixture(trainers::Role::kEgo, {1.0, 0.0}).noise, (std::vector<double>{0.3}));
 }
 
 // A mixture of no more components than --opponent-samples is taken exactly: the same BR,

@@ -16,6 +16,7 @@
 #include "policies/lstm_policy.h"
 #include "stlgame/stl/robustness.h"
 #include "trainers/fictitious_play.h"
+#include "trainers/rollout.h"
 
 namespace stlgame::trainers {
 
@@ -37,6 +38,12 @@ struct BrRequest {
   // trainer's restarts), if any: the previous BR or the best population members.
   std::optional<policies::LstmStack> warm_start;
   BrProgressCallback progress;
+  // Stochastic components (NoiseBank): the std of the trainee's own per-step action noise
+  // (0: it plays deterministically), and the bank on which the restarts are judged, which
+  // must be given when the trainee or the opponent's mixture is stochastic. Training draws
+  // fresh noise every epoch.
+  double trainee_noise = 0;
+  const NoiseBank* noise_bank = nullptr;
 };
 
 struct BestResponse {
@@ -83,9 +90,9 @@ struct GradientBrOptions {
   // noise of std init_noise * observation_scale in each state component, drawn afresh each
   // epoch, so the BR also trains on states next to the pair's (docs/fsp.md).
   double init_noise = 0;
-  // When sampling or with init_noise: the restarts are judged on the exact expectation (from
-  // the pair's own initial states) every N epochs and the last; the best epoch is the best
-  // judged one.
+  // When sampling, with init_noise or with stochastic players: the restarts are judged on the exact
+  // expectation (from the pair's own initial states) every N epochs and the last; the best epoch is
+  // the best judged one.
   int select_every = 10;
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;
@@ -115,16 +122,27 @@ struct PairBatch {
 PairBatch weighted_pairs(const std::vector<double>& ego_weights,
                          const std::vector<double>& opp_weights);
 
-// Ego hard robustness of each pair of components of `ego` and `opp` in `pairs`.
+// Stochastic components in pair_robustness: the std of each component of the ego and
+// the opponent stack (empty: all deterministic), and the bank the expectation is taken on.
+struct PairNoise {
+  const NoiseBank* bank = nullptr;
+  std::vector<double> ego, opp;
+};
+
+// Ego hard robustness of each pair of components of `ego` and `opp` in `pairs`. With
+// stochastic components (`noise`), its mean over the bank's S sequences: S rows a pair.
 std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
                                     const policies::LstmStack& ego, const policies::LstmStack& opp,
                                     const PairBatch& pairs, at::TensorOptions options,
-                                    int64_t* simulated_steps = nullptr);
+                                    int64_t* simulated_steps = nullptr,
+                                    const PairNoise& noise = {});
 
 // Expected ego hard robustness of (ego mixture, opponent mixture), exact over both
-// mixtures: every pair of components with non-zero weight is one batch row.
+// mixtures: every pair of components with non-zero weight is one batch row (S rows, the
+// mean over `bank`, when a mixture is stochastic; `bank` must then be given).
 double expected_robustness(const envs::Scenario& scenario, int64_t init,
                            const policies::MixturePolicy& ego, const policies::MixturePolicy& opp,
-                           at::TensorOptions options, int64_t* simulated_steps = nullptr);
+                           at::TensorOptions options, int64_t* simulated_steps = nullptr,
+                           const NoiseBank* bank = nullptr);
 
 }  // namespace stlgame::trainers

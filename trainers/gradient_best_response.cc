@@ -44,8 +44,16 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const int64_t per_restart = sampled ? options_.opponent_samples : components;
   const int64_t batch = restarts * per_restart;
   const bool noisy_start = options_.init_noise > 0;
+  // Stochastic players: training rows draw fresh action noise each epoch; the restarts are
+  // judged on the bank's S sequences (S rows per component), as pair_robustness takes them.
+  const bool noisy_play = opponent.stochastic() || req.trainee_noise > 0;
+  STLGAME_CHECK(opponent.noise.empty() || static_cast<int64_t>(opponent.noise.size()) == components,
+                "one noise std per component");
+  STLGAME_CHECK(!noisy_play || (req.noise_bank && req.noise_bank->samples() > 0),
+                "stochastic players need a noise bank to be judged on");
+  const int64_t judge_samples = noisy_play ? req.noise_bank->samples() : 1;
   // Whether the training rows are the exact expectation, which then also judges the restarts.
-  const bool exact_rows = !sampled && !noisy_start;
+  const bool exact_rows = !sampled && !noisy_start && !noisy_play;
   const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
 
   at::Generator gen = at::detail::createCPUGenerator(req.seed);
@@ -70,8 +78,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   BestResponse out;
   // Both players step at once; the trainee takes the role's slot.
   auto play = [&](const InitialStates& start, const PlayerBatch& other,
-                  const stl::RobustnessOptions& sem) {
-    const PlayerBatch own{&trainee, at::Tensor()};  // restart r: a contiguous block of rows
+                  const stl::RobustnessOptions& sem, const at::Tensor& own_noise) {
+    // restart r: a contiguous block of rows
+    const PlayerBatch own{&trainee, at::Tensor(), false, own_noise};
     const RolloutResult r = req.role == Role::kEgo
                                 ? rollout(scenario, start, own, other, sem, options)
                                 : rollout(scenario, start, other, own, sem, options);
@@ -80,7 +89,9 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   };
   const InitialStates exact_start = scenario.initial_states(req.init, batch, options);
   const InitialStates judge_start =
-      exact_rows ? exact_start : scenario.initial_states(req.init, restarts * components, options);
+      exact_rows
+          ? exact_start
+          : scenario.initial_states(req.init, restarts * components * judge_samples, options);
   auto training_start = [&]() {
     return noisy_start ? perturbed(scenario, exact_start, options_.init_noise, gen) : exact_start;
   };
@@ -92,6 +103,45 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const at::Tensor exact_weight = opp_weights_cpu.to(options).repeat({restarts});
   const at::Tensor row_weight =
       sampled ? at::full({batch}, 1.0 / per_restart, options) : exact_weight;
+  // Stochastic players. Training: fresh N(0, std^2) noise per row and step. Judging: row
+  // (r, j, s) plays component j with sample s of the bank, as pair_robustness does, so a
+  // restart's judged value is its policy's U against the mixture on the bank.
+  const int64_t steps = scenario.horizon - 1, actions = scenario.game->action_dim();
+  const at::Tensor opp_std_cpu =
+      at::tensor(at::ArrayRef<double>(opponent.noise.empty() ? std::vector<double>(components, 0.0)
+                                                             : opponent.noise),
+                 at::kDouble);
+  auto fresh_noise = [&](const at::Tensor& std_per_row) {  // std [rows] (CPU double)
+    return (at::randn({std_per_row.size(0), steps, actions}, gen, at::kDouble) *
+            std_per_row.view({-1, 1, 1}))
+        .to(options);
+  };
+  const at::Tensor trainee_std_rows = at::full({batch}, req.trainee_noise, at::kDouble);
+  PlayerBatch judge_other{&frozen, at::Tensor(), true};
+  at::Tensor judge_own_noise;
+  at::Tensor judge_weight = exact_weight;
+  if (noisy_play) {
+    const NoiseBank& bank = *req.noise_bank;
+    const bool ego = req.role == Role::kEgo;
+    const at::Tensor& own_bank = ego ? bank.ego : bank.opp;
+    const at::Tensor& other_bank = ego ? bank.opp : bank.ego;
+    const at::Tensor component = at::arange(components, at::kLong).repeat_interleave(judge_samples);
+    judge_other.tiled = false;
+    judge_other.rows = component.repeat({restarts});
+    // [K * S, T - 1, m]: the bank's sequences scaled by each component's std
+    const at::Tensor other_noise =
+        (other_bank.to(at::kDouble).unsqueeze(0) * opp_std_cpu.view({-1, 1, 1, 1})).flatten(0, 1);
+    judge_other.noise = other_noise.repeat({restarts, 1, 1}).to(options);
+    if (req.trainee_noise > 0) {
+      judge_own_noise = (own_bank.to(at::kDouble) * req.trainee_noise)
+                            .repeat({restarts * components, 1, 1})
+                            .to(options);
+    }
+    judge_weight =
+        (opp_weights_cpu.repeat_interleave(judge_samples) / static_cast<double>(judge_samples))
+            .to(options)
+            .repeat({restarts});
+  }
   const stl::RobustnessOptions hard{stl::Semantics::kHard, 1.0};
   // One semantics: the rollout computes it. Several: the rollout computes hard rho (the
   // judge's), and each semantics' block of rows is evaluated again under its own.
@@ -136,19 +186,27 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     const bool judged = exact_rows || last || epoch % options_.select_every == 0;
     std::optional<RolloutResult> r;
     if (!last || exact_rows) {
-      const InitialStates start = training_start();  // before the draw: both use `gen`
-      r = sampled
-              ? play(start,
-                     {&frozen, at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen)},
-                     rollout_semantics)
-              : play(start, every_component, rollout_semantics);
+      const InitialStates start = training_start();  // before the draws: all use `gen`
+      PlayerBatch other = every_component;
+      if (sampled) {
+        other.tiled = false;
+        other.rows = at::multinomial(opp_weights_cpu, batch, /*replacement=*/true, gen);
+      }
+      at::Tensor own_noise;
+      if (noisy_play) {  // the opponent's rows first, then the trainee's
+        const at::Tensor component =
+            sampled ? other.rows : at::arange(components, at::kLong).repeat({restarts});
+        other.noise = fresh_noise(opp_std_cpu.index_select(0, component));
+        if (req.trainee_noise > 0) own_noise = fresh_noise(trainee_std_rows);
+      }
+      r = play(start, other, rollout_semantics, own_noise);
     }
     if (judged) {
       at::Tensor value;
       if (!exact_rows) {
         at::NoGradGuard no_grad;  // judging only
-        value =
-            restart_values(play(judge_start, every_component, hard).robustness.rho, exact_weight);
+        value = restart_values(play(judge_start, judge_other, hard, judge_own_noise).robustness.rho,
+                               judge_weight);
       } else {
         value = restart_values(
             rollout_hard ? r->robustness.rho : spec_robustness(scenario, *r, hard).rho,
@@ -220,30 +278,70 @@ PairBatch weighted_pairs(const std::vector<double>& ego_weights,
   return pairs;
 }
 
+namespace {
+
+// [rows.size(), 1, 1]: std[rows[i]] for each row, or undefined when every std is 0.
+at::Tensor row_noise_std(const std::vector<double>& std, const std::vector<int64_t>& rows,
+                         at::TensorOptions options) {
+  if (std::none_of(std.begin(), std.end(), [](double v) { return v != 0.0; })) return {};
+  std::vector<double> per_row;
+  per_row.reserve(rows.size());
+  for (const int64_t r : rows) per_row.push_back(std[static_cast<size_t>(r)]);
+  return at::tensor(at::ArrayRef<double>(per_row), at::kDouble).to(options).view({-1, 1, 1});
+}
+
+}  // namespace
+
 std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
                                     const policies::LstmStack& ego, const policies::LstmStack& opp,
                                     const PairBatch& pairs, at::TensorOptions options,
-                                    int64_t* simulated_steps) {
+                                    int64_t* simulated_steps, const PairNoise& noise) {
   STLGAME_CHECK(!pairs.ego_rows.empty() && pairs.ego_rows.size() == pairs.opp_rows.size(),
                 "one row per pair");
   at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
   const policies::LstmStack ego_stack = ego.to(options), opp_stack = opp.to(options);
   const int64_t batch = static_cast<int64_t>(pairs.ego_rows.size());
-  const RolloutResult r =
-      rollout(scenario, init, batch, {&ego_stack, long_tensor(pairs.ego_rows)},
-              {&opp_stack, long_tensor(pairs.opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
+  const at::Tensor ego_std = row_noise_std(noise.ego, pairs.ego_rows, options);
+  const at::Tensor opp_std = row_noise_std(noise.opp, pairs.opp_rows, options);
+  if (!ego_std.defined() && !opp_std.defined()) {
+    const RolloutResult r =
+        rollout(scenario, init, batch, {&ego_stack, long_tensor(pairs.ego_rows)},
+                {&opp_stack, long_tensor(pairs.opp_rows)}, {stl::Semantics::kHard, 1.0}, options);
+    if (simulated_steps) *simulated_steps += r.simulated_steps;
+    const at::Tensor rho = r.robustness.rho.to(at::kDouble).contiguous();
+    return {rho.data_ptr<double>(), rho.data_ptr<double>() + batch};
+  }
+  // Row p * S + s plays pair p with sample s of the bank for both players.
+  STLGAME_CHECK(noise.bank && noise.bank->samples() > 0, "stochastic components need a bank");
+  const int64_t samples = noise.bank->samples();
+  auto repeat = [samples](const std::vector<int64_t>& rows) {
+    return long_tensor(rows).repeat_interleave(samples);
+  };
+  auto scaled = [&](const at::Tensor& std, const at::Tensor& bank) {
+    if (!std.defined()) return at::Tensor();
+    return (bank.to(options).unsqueeze(0) * std.unsqueeze(1))
+        .flatten(0, 1);  // [batch, S, T - 1, m] -> [batch * S, T - 1, m]
+  };
+  PlayerBatch ego_batch{&ego_stack, repeat(pairs.ego_rows)};
+  ego_batch.noise = scaled(ego_std, noise.bank->ego);
+  PlayerBatch opp_batch{&opp_stack, repeat(pairs.opp_rows)};
+  opp_batch.noise = scaled(opp_std, noise.bank->opp);
+  const RolloutResult r = rollout(scenario, init, batch * samples, ego_batch, opp_batch,
+                                  {stl::Semantics::kHard, 1.0}, options);
   if (simulated_steps) *simulated_steps += r.simulated_steps;
-  const at::Tensor rho = r.robustness.rho.to(at::kDouble).contiguous();
+  const at::Tensor rho = r.robustness.rho.to(at::kDouble).view({batch, samples}).mean(1);
   return {rho.data_ptr<double>(), rho.data_ptr<double>() + batch};
 }
 
 double expected_robustness(const envs::Scenario& scenario, int64_t init,
                            const policies::MixturePolicy& ego, const policies::MixturePolicy& opp,
-                           at::TensorOptions options, int64_t* simulated_steps) {
+                           at::TensorOptions options, int64_t* simulated_steps,
+                           const NoiseBank* bank) {
   const PairBatch pairs = weighted_pairs(ego.weights, opp.weights);
   STLGAME_CHECK(!pairs.weights.empty(), "mixtures without weight");
   const std::vector<double> rho =
-      pair_robustness(scenario, init, ego.stack, opp.stack, pairs, options, simulated_steps);
+      pair_robustness(scenario, init, ego.stack, opp.stack, pairs, options, simulated_steps,
+                      {bank, ego.noise, opp.noise});
   double sum = 0;
   for (size_t p = 0; p < rho.size(); ++p) sum += rho[p] * pairs.weights[p];
   return sum;

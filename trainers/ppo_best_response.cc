@@ -79,6 +79,9 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
   const envs::Scenario& scenario = *req.scenario;
   const policies::MixturePolicy& opponent = *req.opponent;
   const PpoOptions& o = options_;
+  // (FspConfig::validate refuses --action-noise with --br ppo before any work starts)
+  STLGAME_CHECK(!opponent.stochastic() && req.trainee_noise == 0,
+                "PPO best responses play deterministic components only");
   const auto options = at::TensorOptions().dtype(o.dtype);
   const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
   const int64_t components = opponent.stack.count();

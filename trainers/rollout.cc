@@ -29,6 +29,17 @@ InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& sta
   return {add(start.ego), add(start.opp)};
 }
 
+NoiseBank NoiseBank::draw(const envs::Scenario& scenario, int64_t samples, uint64_t seed,
+                          at::TensorOptions options) {
+  STLGAME_CHECK(samples >= 1, "a noise bank of at least one sequence");
+  at::Generator gen = at::detail::createCPUGenerator(seed);
+  const std::vector<int64_t> size{samples, scenario.horizon - 1, scenario.game->action_dim()};
+  NoiseBank bank;
+  bank.ego = at::randn(size, gen, at::TensorOptions().dtype(at::kDouble)).to(options);
+  bank.opp = at::randn(size, gen, at::TensorOptions().dtype(at::kDouble)).to(options);
+  return bank;
+}
+
 RolloutResult rollout(const envs::Scenario& scenario, int64_t init, int64_t batch,
                       const PlayerBatch& ego, const PlayerBatch& opp,
                       const stl::RobustnessOptions& semantics, at::TensorOptions options) {
@@ -45,6 +56,8 @@ RolloutResult rollout(const envs::Scenario& scenario, const InitialStates& start
                                    space.input);
   policies::LstmEpisode opp_policy(*opp.stack, opp.rows, opp.tiled, batch, space.low, space.high,
                                    space.input);
+  if (ego.noise.defined()) ego_policy.set_action_noise(ego.noise);
+  if (opp.noise.defined()) opp_policy.set_action_noise(opp.noise);
   return rollout(scenario, start, ego_policy, opp_policy, semantics);
 }
 

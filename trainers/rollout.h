@@ -19,6 +19,22 @@ struct PlayerBatch {
   // component (K = 1: every row plays the one policy), run as dense GEMMs.
   at::Tensor rows;
   bool tiled = false;  // with rows undefined: row i plays component i % K
+  // [B, T - 1, m]: added to each row's pre-squash action at every step (stochastic
+  // components, LstmEpisode::set_action_noise); undefined: deterministic.
+  at::Tensor noise{};
+};
+
+// Stochastic components (`fsp --action-noise s`) play mid + half_range * tanh(head(h_t) +
+// s * eps_t) with eps_t ~ N(0, I) each step. Their expectations are means over a fixed bank
+// of S noise sequences a player, the same for every pair of policies (common random
+// numbers): sample s of every pair plays ego[s] and opp[s]. So the restricted game, each
+// BR's judged value and U of the averages are all taken on one set of draws.
+struct NoiseBank {
+  at::Tensor ego, opp;  // [S, T - 1, m] standard normal each
+  int64_t samples() const { return ego.defined() ? ego.size(0) : 0; }
+  // S sequences a player, drawn from a CPU generator seeded with `seed`.
+  static NoiseBank draw(const envs::Scenario& scenario, int64_t samples, uint64_t seed,
+                        at::TensorOptions options);
 };
 
 // Both players' action bounds [m] as tensors and how their policies read observations

@@ -110,6 +110,15 @@ StlFspProblem::StlFspProblem(const envs::Scenario& scenario, const BestResponseO
         policies::LstmStack::random(1, shape, gen, at::TensorOptions().dtype(options_.dtype));
     if (!policy_dir_.empty()) initial.save(policy_path(policy_dir_, role, 0));
     (role == Role::kEgo ? ego_ : opp_).push_back(initial);
+    (role == Role::kEgo ? ego_noise_ : opp_noise_).push_back(options_.action_noise);
+  }
+  STLGAME_CHECK(options_.action_noise >= 0 && options_.noise_samples >= 1,
+                "action noise >= 0 over at least one sample");
+  if (options_.action_noise > 0) {
+    // A stream of its own: the seed's policies and BRs draw from derived_seed(seed, i, role).
+    bank_ = NoiseBank::draw(scenario_, options_.noise_samples,
+                            derived_seed(options_.seed ^ 0x6E6F697365ull, 0, Role::kEgo),
+                            at::TensorOptions().dtype(options_.dtype));
   }
 }
 
@@ -123,6 +132,8 @@ void StlFspProblem::load_populations_from(const std::string& dir, size_t count) 
   for (Role role : {Role::kEgo, Role::kOpp}) {
     auto& pop = role == Role::kEgo ? ego_ : opp_;
     pop.clear();
+    // (the run's members: all stochastic when it is)
+    (role == Role::kEgo ? ego_noise_ : opp_noise_).assign(count, options_.action_noise);
     for (size_t i = 0; i < count; ++i) {
       const std::string path = policy_path(dir, role, i);
       policies::LstmStack stack = policies::LstmStack::load(path, options);
@@ -142,6 +153,8 @@ void StlFspProblem::append_members(const std::vector<policies::LstmStack>& ego,
     check_loaded_policy(opp[i], paths[2 * i + 1]);
     ego_.push_back(ego[i]);
     opp_.push_back(opp[i]);
+    ego_noise_.push_back(options_.action_noise);
+    opp_noise_.push_back(options_.action_noise);
   }
 }
 
@@ -178,8 +191,13 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
                                                const std::vector<double>& weights) const {
   const auto& pop = population(role);
   STLGAME_CHECK(weights.size() <= pop.size(), "more weights than policies");
-  return played_mixture({pop.begin(), pop.begin() + static_cast<ptrdiff_t>(weights.size())},
-                        weights);
+  policies::MixturePolicy m =
+      played_mixture({pop.begin(), pop.begin() + static_cast<ptrdiff_t>(weights.size())}, weights);
+  if (options_.action_noise > 0) {
+    const auto& noise = role == Role::kEgo ? ego_noise_ : opp_noise_;
+    for (const int64_t i : played_members(weights)) m.noise.push_back(noise[i]);
+  }
+  return m;
 }
 
 std::optional<policies::LstmStack> StlFspProblem::previous_best_response(Role role) const {
@@ -210,6 +228,10 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                     derived_seed(options_.seed, index, Role::kOpp),
                     previous_best_response(Role::kOpp),
                     progress_};
+  for (BrRequest* req : {&ego_req, &opp_req}) {
+    req->trainee_noise = best_response_noise();
+    if (options_.action_noise > 0) req->noise_bank = &bank_;
+  }
   if (options_.warm_from_best_member) {
     auto members = [this](Role role, const std::vector<double>& other_weights) {
       std::vector<policies::LstmStack> chosen;
@@ -237,6 +259,7 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
     for (size_t j = 0; j < members.size(); ++j) {
       if (!policy_dir_.empty()) members[j].save(policy_path(policy_dir_, role, index + j));
       pop.push_back(members[j]);
+      (role == Role::kEgo ? ego_noise_ : opp_noise_).push_back(best_response_noise());
     }
   }
   last_ego_ = std::move(ego_br);
@@ -253,7 +276,7 @@ std::vector<size_t> StlFspProblem::best_members(Role role, const std::vector<dou
   const std::vector<double> rho =
       pair_robustness(scenario_, options_.init, policies::LstmStack::concat(ego_),
                       policies::LstmStack::concat(opp_), pairs,
-                      at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
+                      at::TensorOptions().dtype(options_.dtype), &simulated_steps_, pair_noise());
   std::vector<double> value(members.size(), 0.0);  // role's expected utility per member
   for (size_t p = 0; p < rho.size(); ++p) {
     const int64_t member = ego ? pairs.ego_rows[p] : pairs.opp_rows[p];
@@ -290,7 +313,7 @@ void StlFspProblem::extend_payoffs() {
     int64_t steps = 0;
     const std::vector<double> rho =
         pair_robustness(scenario_, options_.init, ego, opp, block,
-                        at::TensorOptions().dtype(options_.dtype), &steps);
+                        at::TensorOptions().dtype(options_.dtype), &steps, pair_noise());
     if (size > loaded_size_) simulated_steps_ += steps;
     std::vector<double> grown(size * size, 0.0);
     for (size_t i = 0; i < n; ++i) {
@@ -315,7 +338,7 @@ double StlFspProblem::utility(const std::vector<double>& ego_weights,
                               const std::vector<double>& opp_weights) {
   return expected_robustness(scenario_, options_.init, mixture(Role::kEgo, ego_weights),
                              mixture(Role::kOpp, opp_weights),
-                             at::TensorOptions().dtype(options_.dtype), &simulated_steps_);
+                             at::TensorOptions().dtype(options_.dtype), &simulated_steps_, &bank_);
 }
 
 }  // namespace stlgame::trainers

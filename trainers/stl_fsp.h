@@ -57,6 +57,15 @@ struct StlFspOptions {
   // runner-up restarts (BestResponse::ranked), more strategies for the restricted game at
   // no extra training. The oracle must rank at least this many.
   size_t keep_restarts = 1;
+  // Stochastic components (NoiseBank): > 0, every member plays with per-step Gaussian noise
+  // of this std on its pre-squash action, and every expectation is the mean over
+  // `noise_samples` sequences a player drawn from the seed. Members that
+  // add_best_responses adds play deterministically instead when
+  // `deterministic_best_responses` (the independent check: a best response need not
+  // randomize, so its trainee is deterministic).
+  double action_noise = 0;
+  int64_t noise_samples = 8;
+  bool deterministic_best_responses = false;
 };
 
 class StlFspProblem final : public FspProblem {
@@ -121,6 +130,14 @@ class StlFspProblem final : public FspProblem {
   void extend_payoffs();
 
   std::vector<policies::LstmStack> ego_, opp_;
+  // Per member, the std of its action noise (StlFspOptions::action_noise), and the bank the
+  // expectations are taken on (drawn only when the members are stochastic).
+  std::vector<double> ego_noise_, opp_noise_;
+  NoiseBank bank_;
+  PairNoise pair_noise() const { return {&bank_, ego_noise_, opp_noise_}; }
+  double best_response_noise() const {
+    return options_.deterministic_best_responses ? 0.0 : options_.action_noise;
+  }
   BestResponse last_ego_, last_opp_;
   // payoff_matrix() of the first payoff_size_ members of each population, row-major.
   std::vector<double> payoffs_;
