@@ -88,6 +88,10 @@ expect_error fsp_temperatures_hard "--temperature with several values needs --tr
 expect_error fsp_select_exact "--select-every applies with --opponent-samples, --init-noise or --action-noise only" fsp --scenario "$configs/vehicles.yaml" --select-every 5 --out "$tmp/run_keep"
 expect_error fsp_init_noise_negative "--init-noise must be >= 0 and finite" fsp --scenario "$configs/vehicles.yaml" --init-noise -0.1 --out "$tmp/run_keep"
 expect_error fsp_init_noise_ppo "--init-noise applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --init-noise 0.05 --out "$tmp/run_keep"
+expect_error fsp_action_noise_negative "--action-noise must be >= 0 and finite" fsp --scenario "$configs/vehicles.yaml" --action-noise -0.2 --out "$tmp/run_keep"
+expect_error fsp_action_noise_ppo "--action-noise applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --action-noise 0.2 --out "$tmp/run_keep"
+expect_error fsp_noise_samples_alone "--noise-samples applies with --action-noise only" fsp --scenario "$configs/vehicles.yaml" --noise-samples 4 --out "$tmp/run_keep"
+expect_error fsp_noise_samples_zero "--noise-samples must be >= 1" fsp --scenario "$configs/vehicles.yaml" --action-noise 0.2 --noise-samples 0 --out "$tmp/run_keep"
 expect_error fsp_select_zero "--select-every must be >= 1" fsp --scenario "$configs/vehicles.yaml" --opponent-samples 4 --select-every 0 --out "$tmp/run_keep"
 expect_error fsp_keep_ppo "--keep-restarts applies to --br grad only" fsp --scenario "$configs/vehicles.yaml" --br ppo --averaging nash --keep-restarts 2 --out "$tmp/run_keep"
 expect_error fsp_warm_members_many "--warm-start-members must be in [1, --restarts] (4), got 5" fsp --scenario "$configs/vehicles.yaml" --warm-start --warm-start-from best --warm-start-members 5 --out "$tmp/run_warm"
@@ -142,6 +146,27 @@ assert j["best_semantics_ego"] in (0, 1) and j["best_semantics_opp"] in (0, 1)' 
 "$bin" export --run "$tmp/run1" --role opp --out "$tmp/opp.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 "$bin" export --run "$tmp/run1" --role ego --br 1 --out "$tmp/ego.pt" >/dev/null || { echo "FAIL export"; fail=1; }
 expect_error export_run "is not a run folder" export --run "$tmp" --role ego --out "$tmp/x.pt"
+# Stochastic components (--action-noise): exploit and meta-game play them with their noise
+# (the check on a bank of its own size); the commands that would play their means refuse.
+"$bin" --threads 1 fsp --scenario "$configs/vehicles.yaml" --iterations 1 --epochs 1 --restarts 1 \
+  --hidden 4 --plot-samples 2 --no-plots --action-noise 0.2 --noise-samples 2 --out "$tmp/run_noisy" \
+  >/dev/null 2>&1 || { echo "FAIL: run with --action-noise"; fail=1; }
+"$bin" --threads 1 exploit --run "$tmp/run_noisy" --epochs 1 --restarts 1 --noise-samples 3 \
+  --out "$tmp/noisy.json" >/dev/null 2>&1 || { echo "FAIL: exploit of a stochastic run"; fail=1; }
+/usr/bin/python3 -c 'import json,sys; j=json.load(open(sys.argv[1]))
+assert j["action_noise"] == 0.2 and j["noise_samples"] == 3, j' "$tmp/noisy.json" ||
+  { echo "FAIL: exploit JSON does not name the noise"; fail=1; }
+"$bin" --threads 1 meta-game --run "$tmp/run_noisy" --out "$tmp/noisy_game.csv" >/dev/null 2>&1 ||
+  { echo "FAIL: meta-game of a stochastic run"; fail=1; }
+stochastic="does not play stochastic components yet: the members of $tmp/run_noisy add action noise of std 0.2"
+expect_error export_stochastic "stlgame export $stochastic" export --run "$tmp/run_noisy" --role ego --out "$tmp/noisy.pt"
+expect_error eval_stochastic "stlgame eval $stochastic" eval --scenario "$configs/vehicles.yaml" --ego "$tmp/run_noisy:avg" --opp "$tmp/run1:avg" --out "$tmp/noisy_eval.json"
+expect_error br_stochastic "stlgame br $stochastic" br --run "$tmp/run_noisy" --role ego --against avg --out "$tmp/noisy.pt"
+expect_error refine_stochastic "stlgame refine $stochastic" refine --run "$tmp/run_noisy" --out "$tmp/noisy_ref"
+for f in noisy.pt noisy_eval.json noisy_ref; do
+  [ ! -e "$tmp/$f" ] || { echo "FAIL: a refused command wrote $f"; fail=1; }
+done
+expect_error exploit_noise_samples "--noise-samples applies to runs with --action-noise only" exploit --run "$tmp/run1" --noise-samples 4
 # A bad key in either YAML file of a run names that file.
 cp -r "$tmp/run1" "$tmp/badcfg" && echo "colour: blue" >>"$tmp/badcfg/config.yaml"
 expect_error run_config_names_file "$tmp/badcfg/config.yaml: unknown key 'colour'" export --run "$tmp/badcfg" --role ego --out "$tmp/x.pt"

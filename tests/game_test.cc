@@ -933,7 +933,7 @@ TEST(StochasticComponents, PairRobustnessIsTheMeanOverTheBank) {
     double sum = 0;
     for (int64_t k = 0; k < 3; ++k) {
       const policies::LstmStack e = ego.stack.slice(i, 1), o = opp.stack.slice(j, 1);
-      trainers::PlayerBatch eb{&e}, ob{&o};
+      trainers::PlayerBatch eb{&e, at::Tensor()}, ob{&o, at::Tensor()};
       eb.noise = bank.ego.narrow(0, k, 1) * ego_std[i];
       ob.noise = bank.opp.narrow(0, k, 1) * opp_std[j];
       torch::NoGradGuard no_grad;
