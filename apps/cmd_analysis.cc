@@ -167,9 +167,12 @@ void run_exploit(const ExploitArgs& args) {
   options.warm_from_best_member = args.from_population;
   options.warm_members = static_cast<size_t>(args.population_members);
   options.keep_restarts = 1;  // the check measures its BRs; it grows no population
-  // Stochastic members play with their noise, on a bank drawn from the check's seed, not
-  // the run's (the averages were solved on the run's); the fresh BRs play
-  // deterministically, as a best response may.
+  // Stochastic members play with their noise, on a bank drawn from the check's --seed as
+  // fsp draws the run's from its seed (so a fresh one unless --seed is the run's; the
+  // averages were solved on the run's); the fresh BRs play deterministically, as a best
+  // response may. Their restarts are chosen on this bank and their values reported on it,
+  // which can only overstate the gains. A restart seeded from a member starts from its
+  // parameters without its noise, so the gains are not bounded below by 0 here.
   options.deterministic_best_responses = true;
   if (args.noise_samples > 0) options.noise_samples = args.noise_samples;
   trainers::StlFspProblem problem(scenario, oracle, options, "");
@@ -595,11 +598,13 @@ void register_exploit_command(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--restarts", args->restarts, "BR initialisations")->capture_default_str();
   cmd->add_option("--epochs", args->epochs, "BR epochs")->capture_default_str();
-  cmd->add_option("--seed", args->seed, "seed of the fresh BRs")->capture_default_str();
+  cmd->add_option("--seed", args->seed,
+                  "seed of the fresh BRs (and, for a run with --action-noise, of the noise bank)")
+      ->capture_default_str();
   cmd->add_flag("--from-population", args->from_population,
                 "seed more restarts per BR (--population-members, default 1) with the "
                 "population members that do best against the other's average (so no gain is "
-                "below 0)");
+                "below 0, unless the run's members are stochastic: --action-noise)");
   cmd->add_option("--population-members", args->population_members,
                   "with --from-population: that many seeded restarts, from the best members "
                   "down")
@@ -614,8 +619,8 @@ void register_exploit_command(CLI::App& app) {
                   "initialisation once at each; default: the run's training semantics)")
       ->delimiter(',');
   cmd->add_option("--noise-samples", args->noise_samples,
-                  "a run with --action-noise: the noise sequences a player of the check's "
-                  "expectations, drawn from --seed (default: as many as the run's)");
+                  "a run with --action-noise: how many noise sequences a player the check's "
+                  "expectations are taken over, drawn from --seed (default: the run's count)");
   CLI::Option* weights =
       cmd->add_option("--weights", args->weights,
                       "check these mixtures of the iteration's populations instead of the run's "

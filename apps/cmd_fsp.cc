@@ -448,7 +448,8 @@ void register_fsp_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--select-every", c.select_every,
                   "with --opponent-samples, --init-noise or --action-noise: judge the restarts "
-                  "on the exact expectation every N epochs (and the last)")
+                  "on the exact expectation (with --action-noise, over the noise bank) every N "
+                  "epochs (and the last)")
       ->capture_default_str();
   cmd->add_option("--hidden", c.hidden, "LSTM hidden size")->capture_default_str();
   cmd->add_option("--dtype", c.dtype, "float32 | float64")->capture_default_str();

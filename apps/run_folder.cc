@@ -273,6 +273,8 @@ std::vector<double> RunFolder::average_weights(int k, Role role) const {
       opp.push_back(policy(Role::kOpp, i, options));
     }
     const size_t n = static_cast<size_t>(k) + 1;
+    // (runs that old have no stochastic members: population_payoffs plays none)
+    STLGAME_CHECK(config.action_noise == 0, "stochastic runs log their averages");
     auto [x, y] = trainers::restricted_nash_weights(
         trainers::population_payoffs(scenario, init, ego, opp, options), n, n);
     return role == Role::kEgo ? x : y;

@@ -946,9 +946,13 @@ TEST(StochasticComponents, PairRobustnessIsTheMeanOverTheBank) {
       trainers::pair_robustness(s, 1, ego.stack, opp.stack, pairs, torch::kFloat);
   EXPECT_GT(std::abs(got[0] - exact[0]) + std::abs(got[1] - exact[1]), 1e-4)
       << "the noise changes the payoffs";
-  const std::vector<double> zero = trainers::pair_robustness(
-      s, 1, ego.stack, opp.stack, pairs, torch::kFloat, nullptr, {&bank, {0.0, 0.0}, {0.0, 0.0}});
-  EXPECT_EQ(zero, exact);
+  // Rows of a component of std 0 go through the noisy path with zero noise: ego component
+  // 1 plays pairs 1 and 2 deterministically, while pair 0's ego is noisy.
+  const std::vector<double> mixed = trainers::pair_robustness(
+      s, 1, ego.stack, opp.stack, pairs, torch::kFloat, nullptr, {&bank, {0.3, 0.0}, {0.0, 0.0}});
+  EXPECT_GT(std::abs(mixed[0] - exact[0]), 1e-4);
+  EXPECT_NEAR(mixed[1], exact[1], 1e-6);
+  EXPECT_NEAR(mixed[2], exact[2], 1e-6);
 }
 
 // A BR against a stochastic mixture, itself stochastic, trains on fresh noise each epoch
@@ -1011,6 +1015,12 @@ TEST(StlFspProblem, StochasticMembersShareOneBank) {
   ASSERT_EQ(a.size(), 4u);
   const double u = problem.utility({0.5, 0.5}, {0.5, 0.5});
   EXPECT_NEAR(u, 0.25 * (a[0] + a[1] + a[2] + a[3]), 1e-5);
+  const std::vector<double> deterministic =
+      trainers::population_payoffs(s, 1, problem.population(trainers::Role::kEgo),
+                                   problem.population(trainers::Role::kOpp), torch::kFloat);
+  double moved = 0;
+  for (size_t e = 0; e < a.size(); ++e) moved = std::max(moved, std::abs(a[e] - deterministic[e]));
+  EXPECT_GT(moved, 1e-4) << "the restricted game is not the members' deterministic payoffs";
   options.deterministic_best_responses = true;
   trainers::StlFspProblem check(s, oracle, options, "");
   trainers::play_iteration(check, {1.0}, {1.0}, 0);

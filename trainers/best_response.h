@@ -90,9 +90,10 @@ struct GradientBrOptions {
   // noise of std init_noise * observation_scale in each state component, drawn afresh each
   // epoch, so the BR also trains on states next to the pair's (docs/fsp.md).
   double init_noise = 0;
-  // When sampling, with init_noise or with stochastic players: the restarts are judged on the exact
-  // expectation (from the pair's own initial states) every N epochs and the last; the best epoch is
-  // the best judged one.
+  // When sampling, with init_noise or with stochastic players: the restarts are judged on
+  // the exact expectation (from the pair's own initial states; with stochastic players, the
+  // mean over BrRequest::noise_bank) every N epochs and the last; the best epoch is the best
+  // judged one.
   int select_every = 10;
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;

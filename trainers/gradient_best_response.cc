@@ -280,13 +280,16 @@ PairBatch weighted_pairs(const std::vector<double>& ego_weights,
 
 namespace {
 
-// [rows.size(), 1, 1]: std[rows[i]] for each row, or undefined when every std is 0.
-at::Tensor row_noise_std(const std::vector<double>& std, const std::vector<int64_t>& rows,
-                         at::TensorOptions options) {
-  if (std::none_of(std.begin(), std.end(), [](double v) { return v != 0.0; })) return {};
+// [rows.size(), 1, 1]: sd[rows[i]] for each row (sd: one per component of a stack of
+// `count`, or empty), or undefined when every sd is 0.
+at::Tensor row_noise_std(const std::vector<double>& sd, int64_t count,
+                         const std::vector<int64_t>& rows, at::TensorOptions options) {
+  STLGAME_CHECK(sd.empty() || static_cast<int64_t>(sd.size()) == count,
+                "one noise std per component");
+  if (std::none_of(sd.begin(), sd.end(), [](double v) { return v != 0.0; })) return {};
   std::vector<double> per_row;
   per_row.reserve(rows.size());
-  for (const int64_t r : rows) per_row.push_back(std[static_cast<size_t>(r)]);
+  for (const int64_t r : rows) per_row.push_back(sd[static_cast<size_t>(r)]);
   return at::tensor(at::ArrayRef<double>(per_row), at::kDouble).to(options).view({-1, 1, 1});
 }
 
@@ -301,8 +304,8 @@ std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init
   at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
   const policies::LstmStack ego_stack = ego.to(options), opp_stack = opp.to(options);
   const int64_t batch = static_cast<int64_t>(pairs.ego_rows.size());
-  const at::Tensor ego_std = row_noise_std(noise.ego, pairs.ego_rows, options);
-  const at::Tensor opp_std = row_noise_std(noise.opp, pairs.opp_rows, options);
+  const at::Tensor ego_std = row_noise_std(noise.ego, ego.count(), pairs.ego_rows, options);
+  const at::Tensor opp_std = row_noise_std(noise.opp, opp.count(), pairs.opp_rows, options);
   if (!ego_std.defined() && !opp_std.defined()) {
     const RolloutResult r =
         rollout(scenario, init, batch, {&ego_stack, long_tensor(pairs.ego_rows)},
@@ -317,9 +320,9 @@ std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init
   auto repeat = [samples](const std::vector<int64_t>& rows) {
     return long_tensor(rows).repeat_interleave(samples);
   };
-  auto scaled = [&](const at::Tensor& std, const at::Tensor& bank) {
-    if (!std.defined()) return at::Tensor();
-    return (bank.to(options).unsqueeze(0) * std.unsqueeze(1))
+  auto scaled = [&](const at::Tensor& sd, const at::Tensor& bank) {
+    if (!sd.defined()) return at::Tensor();
+    return (bank.to(options).unsqueeze(0) * sd.unsqueeze(1))
         .flatten(0, 1);  // [batch, S, T - 1, m] -> [batch * S, T - 1, m]
   };
   PlayerBatch ego_batch{&ego_stack, repeat(pairs.ego_rows)};
