@@ -50,6 +50,13 @@ add_test(NAME fsp_resume_nash
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging nash --keep-restarts 2)
 set_tests_properties(fsp_resume_nash PROPERTIES TIMEOUT 600)
+# And with stochastic members (--action-noise): the noise bank comes from the seed and each
+# BR's training noise from its own derived seed, so a resumed run redraws both exactly.
+add_test(NAME fsp_resume_action_noise
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging nash --keep-restarts 2
+                 --action-noise 0.3 --noise-samples 2)
+set_tests_properties(fsp_resume_action_noise PROPERTIES TIMEOUT 600)
 
 # --- Hardening (docs/reliability.md) ------------------------------------------------------
 # The committed fuzz corpora (crash inputs included) replayed through the fuzz targets'

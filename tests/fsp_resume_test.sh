@@ -81,6 +81,12 @@ if ! diff "$tmp/a" "$tmp/b"; then
 fi
 [ "$(wc -l <"$tmp/a")" -eq 6 ] || { echo "FAIL: expected 5 iterations"; exit 1; }
 echo "ok: identical exploitability curves"
+# With stochastic members (--action-noise) the checks below do not apply: exploit answers
+# them with deterministic BRs on a bank of its own, so it neither retrains the run's BRs nor
+# keeps seeded gains >= 0 (docs/fsp.md).
+for flag in "$@"; do
+  [ "$flag" = "--action-noise" ] && exit 0
+done
 
 # `exploit` with the run's own BR settings and seed retrains the very same BRs, so its
 # "independent" value must equal the logged one exactly; other seeds give other BRs.
