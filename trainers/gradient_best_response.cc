@@ -18,6 +18,26 @@ at::Tensor long_tensor(const std::vector<int64_t>& v) {
   return at::tensor(at::ArrayRef<int64_t>(v), at::kLong);
 }
 
+// Pair p and sample s of a bank's sequences `bank` [S, T - 1, m] -> row p * S + s, with
+// noise sd[p] * bank[s] (sd [P]): the layout of every expectation over a NoiseBank
+// (pair_robustness and the gradient BR's judgements), so the two take the same rows.
+at::Tensor bank_rows(const at::Tensor& bank, const at::Tensor& sd, at::TensorOptions options) {
+  return (bank.to(options).unsqueeze(0) * sd.to(options).view({-1, 1, 1, 1})).flatten(0, 1);
+}
+
+// [rows.size()]: sd[rows[i]] for each row (sd: one per component of a stack of `count`,
+// or empty), or undefined when every sd is 0.
+at::Tensor row_noise_std(const std::vector<double>& sd, int64_t count,
+                         const std::vector<int64_t>& rows) {
+  STLGAME_CHECK(sd.empty() || static_cast<int64_t>(sd.size()) == count,
+                "one noise std per component");
+  if (std::none_of(sd.begin(), sd.end(), [](double v) { return v != 0.0; })) return {};
+  std::vector<double> per_row;
+  per_row.reserve(rows.size());
+  for (const int64_t r : rows) per_row.push_back(sd[static_cast<size_t>(r)]);
+  return at::tensor(at::ArrayRef<double>(per_row), at::kDouble);
+}
+
 bool all_finite(const std::vector<at::Tensor>& grads) {
   for (const auto& g : grads) {
     if (g.defined() && !at::isfinite(g).all().item<bool>()) return false;
@@ -125,17 +145,14 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     const bool ego = req.role == Role::kEgo;
     const at::Tensor& own_bank = ego ? bank.ego : bank.opp;
     const at::Tensor& other_bank = ego ? bank.opp : bank.ego;
-    const at::Tensor component = at::arange(components, at::kLong).repeat_interleave(judge_samples);
+    // Pair r * K + j: restart r against component j, each with the bank's S samples.
     judge_other.tiled = false;
-    judge_other.rows = component.repeat({restarts});
-    // [K * S, T - 1, m]: the bank's sequences scaled by each component's std
-    const at::Tensor other_noise =
-        (other_bank.to(at::kDouble).unsqueeze(0) * opp_std_cpu.view({-1, 1, 1, 1})).flatten(0, 1);
-    judge_other.noise = other_noise.repeat({restarts, 1, 1}).to(options);
+    judge_other.rows =
+        at::arange(components, at::kLong).repeat({restarts}).repeat_interleave(judge_samples);
+    judge_other.noise = bank_rows(other_bank, opp_std_cpu.repeat({restarts}), options);
     if (req.trainee_noise > 0) {
-      judge_own_noise = (own_bank.to(at::kDouble) * req.trainee_noise)
-                            .repeat({restarts * components, 1, 1})
-                            .to(options);
+      judge_own_noise = bank_rows(
+          own_bank, at::full({restarts * components}, req.trainee_noise, at::kDouble), options);
     }
     judge_weight =
         (opp_weights_cpu.repeat_interleave(judge_samples) / static_cast<double>(judge_samples))
@@ -278,23 +295,6 @@ PairBatch weighted_pairs(const std::vector<double>& ego_weights,
   return pairs;
 }
 
-namespace {
-
-// [rows.size(), 1, 1]: sd[rows[i]] for each row (sd: one per component of a stack of
-// `count`, or empty), or undefined when every sd is 0.
-at::Tensor row_noise_std(const std::vector<double>& sd, int64_t count,
-                         const std::vector<int64_t>& rows, at::TensorOptions options) {
-  STLGAME_CHECK(sd.empty() || static_cast<int64_t>(sd.size()) == count,
-                "one noise std per component");
-  if (std::none_of(sd.begin(), sd.end(), [](double v) { return v != 0.0; })) return {};
-  std::vector<double> per_row;
-  per_row.reserve(rows.size());
-  for (const int64_t r : rows) per_row.push_back(sd[static_cast<size_t>(r)]);
-  return at::tensor(at::ArrayRef<double>(per_row), at::kDouble).to(options).view({-1, 1, 1});
-}
-
-}  // namespace
-
 std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init,
                                     const policies::LstmStack& ego, const policies::LstmStack& opp,
                                     const PairBatch& pairs, at::TensorOptions options,
@@ -304,8 +304,8 @@ std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init
   at::NoGradGuard no_grad;  // evaluation only: nothing here is trained
   const policies::LstmStack ego_stack = ego.to(options), opp_stack = opp.to(options);
   const int64_t batch = static_cast<int64_t>(pairs.ego_rows.size());
-  const at::Tensor ego_std = row_noise_std(noise.ego, ego.count(), pairs.ego_rows, options);
-  const at::Tensor opp_std = row_noise_std(noise.opp, opp.count(), pairs.opp_rows, options);
+  const at::Tensor ego_std = row_noise_std(noise.ego, ego.count(), pairs.ego_rows);
+  const at::Tensor opp_std = row_noise_std(noise.opp, opp.count(), pairs.opp_rows);
   if (!ego_std.defined() && !opp_std.defined()) {
     const RolloutResult r =
         rollout(scenario, init, batch, {&ego_stack, long_tensor(pairs.ego_rows)},
@@ -320,15 +320,10 @@ std::vector<double> pair_robustness(const envs::Scenario& scenario, int64_t init
   auto repeat = [samples](const std::vector<int64_t>& rows) {
     return long_tensor(rows).repeat_interleave(samples);
   };
-  auto scaled = [&](const at::Tensor& sd, const at::Tensor& bank) {
-    if (!sd.defined()) return at::Tensor();
-    return (bank.to(options).unsqueeze(0) * sd.unsqueeze(1))
-        .flatten(0, 1);  // [batch, S, T - 1, m] -> [batch * S, T - 1, m]
-  };
   PlayerBatch ego_batch{&ego_stack, repeat(pairs.ego_rows)};
-  ego_batch.noise = scaled(ego_std, noise.bank->ego);
+  if (ego_std.defined()) ego_batch.noise = bank_rows(noise.bank->ego, ego_std, options);
   PlayerBatch opp_batch{&opp_stack, repeat(pairs.opp_rows)};
-  opp_batch.noise = scaled(opp_std, noise.bank->opp);
+  if (opp_std.defined()) opp_batch.noise = bank_rows(noise.bank->opp, opp_std, options);
   const RolloutResult r = rollout(scenario, init, batch * samples, ego_batch, opp_batch,
                                   {stl::Semantics::kHard, 1.0}, options);
   if (simulated_steps) *simulated_steps += r.simulated_steps;
