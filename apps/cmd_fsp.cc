@@ -110,9 +110,10 @@ void write_trajectories(const std::string& dir, const envs::Scenario& scenario,
   const auto ego_stack = ego.stack.to(options), opp_stack = opp.stack.to(options);
   trainers::PlayerBatch ego_batch{&ego_stack, ego_rows}, opp_batch{&opp_stack, opp_rows};
   if (config.action_noise > 0) {  // stochastic components: each sample draws its own noise
-    const std::vector<int64_t> size{n, scenario.horizon - 1, scenario.game->action_dim()};
-    ego_batch.noise = (at::randn(size, gen, at::kDouble) * config.action_noise).to(options);
-    opp_batch.noise = (at::randn(size, gen, at::kDouble) * config.action_noise).to(options);
+    ego_batch.noise =
+        (trainers::draw_action_noise(scenario, n, gen) * config.action_noise).to(options);
+    opp_batch.noise =
+        (trainers::draw_action_noise(scenario, n, gen) * config.action_noise).to(options);
   }
   const trainers::RolloutResult r = trainers::rollout(
       scenario, config.init, n, ego_batch, opp_batch, {stl::Semantics::kHard, 1.0}, options);

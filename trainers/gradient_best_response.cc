@@ -126,14 +126,12 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   // Stochastic players. Training: fresh N(0, std^2) noise per row and step. Judging: row
   // (r, j, s) plays component j with sample s of the bank, as pair_robustness does, so a
   // restart's judged value is its policy's U against the mixture on the bank.
-  const int64_t steps = scenario.horizon - 1, actions = scenario.game->action_dim();
   const at::Tensor opp_std_cpu =
       at::tensor(at::ArrayRef<double>(opponent.noise.empty() ? std::vector<double>(components, 0.0)
                                                              : opponent.noise),
                  at::kDouble);
   auto fresh_noise = [&](const at::Tensor& std_per_row) {  // std [rows] (CPU double)
-    return (at::randn({std_per_row.size(0), steps, actions}, gen, at::kDouble) *
-            std_per_row.view({-1, 1, 1}))
+    return (draw_action_noise(scenario, std_per_row.size(0), gen) * std_per_row.view({-1, 1, 1}))
         .to(options);
   };
   const at::Tensor trainee_std_rows = at::full({batch}, req.trainee_noise, at::kDouble);

@@ -29,14 +29,18 @@ InitialStates perturbed(const envs::Scenario& scenario, const InitialStates& sta
   return {add(start.ego), add(start.opp)};
 }
 
+at::Tensor draw_action_noise(const envs::Scenario& scenario, int64_t rows, at::Generator& gen) {
+  return at::randn({rows, scenario.horizon - 1, scenario.game->action_dim()}, gen,
+                   at::TensorOptions().dtype(at::kDouble));
+}
+
 NoiseBank NoiseBank::draw(const envs::Scenario& scenario, int64_t samples, uint64_t seed,
                           at::TensorOptions options) {
   STLGAME_CHECK(samples >= 1, "a noise bank of at least one sequence");
   at::Generator gen = at::detail::createCPUGenerator(seed);
-  const std::vector<int64_t> size{samples, scenario.horizon - 1, scenario.game->action_dim()};
   NoiseBank bank;
-  bank.ego = at::randn(size, gen, at::TensorOptions().dtype(at::kDouble)).to(options);
-  bank.opp = at::randn(size, gen, at::TensorOptions().dtype(at::kDouble)).to(options);
+  bank.ego = draw_action_noise(scenario, samples, gen).to(options);
+  bank.opp = draw_action_noise(scenario, samples, gen).to(options);
   return bank;
 }
 

@@ -29,6 +29,11 @@ struct PlayerBatch {
 // of S noise sequences a player, the same for every pair of policies (common random
 // numbers): sample s of every pair plays ego[s] and opp[s]. So the restricted game, each
 // BR's judged value and U of the averages are all taken on one set of draws.
+// [rows, T - 1, m] standard normal (double, CPU) from `gen` (a CPU generator): one
+// action-noise sequence per row, for NoiseBank::draw, a BR's fresh training noise and the
+// run's sampled trajectories alike.
+at::Tensor draw_action_noise(const envs::Scenario& scenario, int64_t rows, at::Generator& gen);
+
 struct NoiseBank {
   at::Tensor ego, opp;  // [S, T - 1, m] standard normal each
   int64_t samples() const { return ego.defined() ? ego.size(0) : 0; }
