@@ -167,6 +167,7 @@ void run_exploit(const ExploitArgs& args) {
   options.warm_from_best_member = args.from_population;
   options.warm_members = static_cast<size_t>(args.population_members);
   options.keep_restarts = 1;  // the check measures its BRs; it grows no population
+  options.robust_members = false;
   // Stochastic members play with their noise, on a bank drawn from the check's --seed as
   // fsp draws the run's from its seed (so a fresh one unless --seed is the run's; the
   // averages were solved on the run's); the fresh BRs play deterministically, as a best

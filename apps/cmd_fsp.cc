@@ -280,7 +280,7 @@ void run_fsp(FspArgs args) {
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
   if (resuming && io::path_exists(dir + "/state.json"))
-    state = read_state(dir, static_cast<size_t>(config.keep_restarts));
+    state = read_state(dir, config.members_per_iteration());
 
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);
@@ -317,10 +317,15 @@ void run_fsp(FspArgs args) {
   state = trainers::run_fictitious_play(
       problem, options, state,
       [&](const trainers::IterationSummary& s, const trainers::FspState& st) {
+        const size_t m = problem.members_per_iteration();
         for (Role role : {Role::kEgo, Role::kOpp}) {
-          // Named after the BR's population slot, like its checkpoint.
-          write_training_log(dir, problem.last_best_response(role), role,
-                             trainers::population_size(s.iteration, problem_options.keep_restarts));
+          // Named after the BR's population slot, like its checkpoint; the robust member's
+          // after its own, the iteration's last.
+          const size_t slot = trainers::population_size(s.iteration, m);
+          write_training_log(dir, problem.last_best_response(role), role, slot);
+          if (problem.adds_robust_member()) {
+            write_training_log(dir, problem.last_robust_member(role), role, slot + m - 1);
+          }
         }
         write_state(dir, st);
         write_exploitability_csv(dir, st);
@@ -384,7 +389,14 @@ void register_fsp_command(CLI::App& app) {
   cmd->add_option("--averaging", c.averaging,
                   "uniform (pi_0 and every BR, equal weights) | gwfp (alpha = 2/(k+2)) | "
                   "nash (Nash of the restricted game of all policies so far: double oracle / "
-                  "PSRO)")
+                  "PSRO) | robust (pure: each player plays one robust member a iteration, "
+                  "trained for its worst case against the other's whole population, which the "
+                  "BRs answer; docs/fsp.md)")
+      ->capture_default_str();
+  cmd->add_option("--robust-temperature", c.robust_temperature,
+                  "with --averaging robust: the robust members train on the soft-min of their "
+                  "robustness over the other's members at this temperature (judged on the "
+                  "hard min)")
       ->capture_default_str();
   cmd->add_option("--epochs", c.epochs, "BR training epochs")->capture_default_str();
   cmd->add_option("--lr", c.lr, "Adam learning rate")->capture_default_str();
@@ -398,7 +410,8 @@ void register_fsp_command(CLI::App& app) {
                   "do best against the other's average")
       ->capture_default_str();
   cmd->add_option("--keep-restarts", c.keep_restarts,
-                  "with --averaging nash: each BR adds its N best restarts to the population "
+                  "with --averaging nash or robust: each BR adds its N best restarts to the "
+                  "population "
                   "(the BR and N-1 runners-up), more strategies for the restricted game at no "
                   "extra training")
       ->capture_default_str();

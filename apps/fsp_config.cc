@@ -72,6 +72,7 @@ void visit(Self& c, Visitor&& v) {
   v("init_noise", c.init_noise);
   v("action_noise", c.action_noise);
   v("noise_samples", c.noise_samples);
+  v("robust_temperature", c.robust_temperature);
   v("select_every", c.select_every);
   v("hidden", c.hidden);
   v("dtype", c.dtype);
@@ -153,10 +154,27 @@ void FspConfig::validate() const {
     throw UserError("--keep-restarts must be in [1, --restarts] (" + std::to_string(restarts) +
                     "), got " + std::to_string(keep_restarts));
   }
-  if (keep_restarts > 1 && averaging != "nash") {
+  if (keep_restarts > 1 && averaging != "nash" && averaging != "robust") {
     throw UserError("--keep-restarts " + std::to_string(keep_restarts) +
-                    " needs --averaging nash: the '" + averaging +
+                    " needs --averaging nash or robust: the '" + averaging +
                     "' rule weights one BR per iteration");
+  }
+  if (!(robust_temperature > 0) || !std::isfinite(robust_temperature)) {
+    throw UserError("--robust-temperature must be > 0 and finite");
+  }
+  if (averaging == "robust") {
+    // The worst case is taken over every member, exactly, from the pair's own states.
+    if (br != "grad") {
+      throw UserError(
+          "--averaging robust needs --br grad: its robust members train for a "
+          "worst case by gradient");
+    }
+    if (opponent_samples > 0 || init_noise > 0 || action_noise > 0) {
+      throw UserError(
+          "--averaging robust excludes --opponent-samples, --init-noise and "
+          "--action-noise: its robust members face every member of the other's "
+          "population, deterministically, from the pair's own states");
+    }
   }
   if (nash_equilibria < 1) throw UserError("--nash-equilibria must be >= 1");
   if (nash_equilibria > 1 && averaging != "nash") {
@@ -270,6 +288,9 @@ void FspConfig::check_given_flags_apply(const std::vector<std::string>& given) c
     }
     if (key == "noise_samples" && action_noise == 0) {
       throw UserError("--noise-samples applies with --action-noise only");
+    }
+    if (key == "robust_temperature" && averaging != "robust") {
+      throw UserError("--robust-temperature applies with --averaging robust only");
     }
     if (br == "grad" && ppo_key) {
       throw UserError(flag(key) + " applies to --br ppo only; this run uses --br grad");

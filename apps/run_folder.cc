@@ -81,6 +81,8 @@ trainers::StlFspOptions fsp_options(const FspConfig& c) {
   o.keep_restarts = static_cast<size_t>(c.keep_restarts);
   o.action_noise = c.action_noise;
   o.noise_samples = c.noise_samples;
+  o.robust_members = c.averaging == "robust";
+  o.robust_temperature = c.robust_temperature;
   return o;
 }
 
@@ -191,7 +193,7 @@ RunFolder RunFolder::open(const std::string& dir) {
   if (!io::path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");
   }
-  run.state = read_state(dir, static_cast<size_t>(run.config.keep_restarts));
+  run.state = read_state(dir, run.config.members_per_iteration());
   return run;
 }
 
@@ -245,7 +247,7 @@ BestIterate RunFolder::best_logged_iteration(int last, int window, const std::st
 }
 
 size_t RunFolder::population_size(int k) const {
-  return trainers::population_size(k, static_cast<size_t>(config.keep_restarts));
+  return trainers::population_size(k, config.members_per_iteration());
 }
 
 int RunFolder::best_response_slot(int k) const {

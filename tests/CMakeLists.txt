@@ -57,6 +57,12 @@ add_test(NAME fsp_resume_action_noise
                  ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging nash --keep-restarts 2
                  --action-noise 0.3 --noise-samples 2)
 set_tests_properties(fsp_resume_action_noise PROPERTIES TIMEOUT 600)
+# And under the robust rule, whose robust members come after each iteration's BRs (three
+# members a player per iteration with --keep-restarts 2), the averages pure on them.
+add_test(NAME fsp_resume_robust
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fsp_resume_test.sh $<TARGET_FILE:stlgame>
+                 ${PROJECT_SOURCE_DIR}/configs/vehicles.yaml --averaging robust --keep-restarts 2)
+set_tests_properties(fsp_resume_robust PROPERTIES TIMEOUT 600)
 
 # --- Hardening (docs/reliability.md) ------------------------------------------------------
 # The committed fuzz corpora (crash inputs included) replayed through the fuzz targets'

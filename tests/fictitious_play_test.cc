@@ -24,9 +24,12 @@ namespace stlgame::trainers {
 namespace {
 
 // Row player (ego) maximises x^T A y; populations are pure strategies.
+// With `robust`, each iteration also appends each player's robust member after its BR: the
+// action with the best worst case against the other's whole population, BRs included.
 class MatrixGame final : public FspProblem {
  public:
-  explicit MatrixGame(Eigen::MatrixXd payoff) : a_(std::move(payoff)), ego_{0}, opp_{0} {}
+  explicit MatrixGame(Eigen::MatrixXd payoff, bool robust = false)
+      : a_(std::move(payoff)), robust_(robust), ego_{0}, opp_{0} {}
   void add_best_responses(const std::vector<double>& ego_w, const std::vector<double>& opp_w,
                           int) override {
     Eigen::Index best_row = 0, best_col = 0;
@@ -34,7 +37,18 @@ class MatrixGame final : public FspProblem {
     (mixed(ego_w, ego_, a_.rows()).transpose() * a_).minCoeff(&best_col);
     ego_.push_back(static_cast<int>(best_row));
     opp_.push_back(static_cast<int>(best_col));
+    if (!robust_) return;
+    Eigen::VectorXd row_worst = Eigen::VectorXd::Constant(a_.rows(), INFINITY);
+    Eigen::VectorXd col_worst = Eigen::VectorXd::Constant(a_.cols(), -INFINITY);
+    for (const int j : opp_) row_worst = row_worst.cwiseMin(a_.col(j));
+    for (const int i : ego_) col_worst = col_worst.cwiseMax(a_.row(i).transpose());
+    row_worst.maxCoeff(&best_row);
+    col_worst.minCoeff(&best_col);
+    ego_.push_back(static_cast<int>(best_row));
+    opp_.push_back(static_cast<int>(best_col));
   }
+  size_t members_per_iteration() const override { return robust_ ? 2 : 1; }
+  bool adds_robust_member() const override { return robust_; }
   std::vector<double> payoff_matrix() override {
     std::vector<double> out;
     for (int i : ego_) {
@@ -61,6 +75,7 @@ class MatrixGame final : public FspProblem {
 
  private:
   Eigen::MatrixXd a_;
+  bool robust_ = false;
   std::vector<int> ego_, opp_;
 };
 
@@ -661,6 +676,41 @@ TEST(FictitiousPlay, RestrictedNashRuleOnBiasedMatchingPennies) {
   EXPECT_NEAR(game.exploitability(x, y), 0.0, 1e-12);
 }
 
+// The robust rule on a game with a saddle point (row 2, column 1, value 2): the players
+// play their robust members, pure, and reach the saddle point once the BRs of iteration 0
+// are in the populations: (row 0, col 0) -> BRs row 2 and col 1 -> robust row 2 (min 2 over
+// cols {0, 1}) and col 1 (max 2 over rows {0, 2}), exploitable by nothing.
+TEST(FictitiousPlay, RobustRulePlaysTheRobustMembersPure) {
+  Eigen::MatrixXd a(3, 3);
+  a << 3, 1, 4, 2, 0, 1, 5, 2, 6;
+  MatrixGame game(a, /*robust=*/true);
+  FspOptions options;
+  options.iterations = 3;
+  options.averaging = AveragingRule::kRobust;
+  const FspState state = run_fictitious_play(game, options, FspState{});
+  ASSERT_EQ(state.history.size(), 3u);
+  // Iteration 0 answers the initial pure profile (row 0, col 0): U = 3, BRs 5 and 1.
+  EXPECT_DOUBLE_EQ(state.history[0].exploitability, (5.0 - 3.0) + (3.0 - 1.0));
+  for (int k = 1; k < 3; ++k) {
+    EXPECT_DOUBLE_EQ(state.history[k].exploitability, 0.0) << k;
+    EXPECT_DOUBLE_EQ(state.history[k].average_value, 2.0) << k;
+    // Pure on the last member of iteration k - 1 (population 1 + 2k): its robust one.
+    std::vector<double> pure_last(1 + 2 * k, 0.0);
+    pure_last.back() = 1.0;
+    EXPECT_EQ(state.history[k].ego_average, pure_last) << k;
+    EXPECT_EQ(state.history[k].opp_average, pure_last) << k;
+  }
+  EXPECT_EQ(game.ego()[2], 2);  // iteration 0: BR row 2, robust row 2
+  EXPECT_EQ(game.opp()[2], 1);
+  EXPECT_EQ(state.ego_weights.back(), 1.0);
+  // The rule and the problem must agree on the robust members.
+  MatrixGame plain(a);
+  EXPECT_ANY_THROW(run_fictitious_play(plain, options, FspState{}));
+  options.averaging = AveragingRule::kUniform;
+  MatrixGame robust(a, true);
+  EXPECT_ANY_THROW(run_fictitious_play(robust, options, FspState{}));
+}
+
 TEST(FictitiousPlay, AveragingRules) {
   EXPECT_EQ(updated_weights({1.0}, 0, AveragingRule::kUniform), (std::vector<double>{0.5, 0.5}));
   const auto w = updated_weights({0.5, 0.5}, 1, AveragingRule::kUniform);
@@ -674,6 +724,8 @@ TEST(FictitiousPlay, AveragingRules) {
   EXPECT_THROW(parse_averaging_rule("mean"), std::runtime_error);
   EXPECT_EQ(parse_averaging_rule("nash"), AveragingRule::kRestrictedNash);
   EXPECT_EQ(to_string(AveragingRule::kRestrictedNash), "nash");
+  EXPECT_EQ(parse_averaging_rule("robust"), AveragingRule::kRobust);
+  EXPECT_EQ(to_string(AveragingRule::kRobust), "robust");
 }
 
 // A run stopped after 12 iterations and continued from its state reaches the same curve

@@ -129,14 +129,16 @@ print(f"ok: exploit --population-members 3 gains {j['gain_ego']:.4f}, {j['gain_o
 PY
 
 # state.json logs the averages each iteration measured (what `exploit --iteration k`
-# checks): policies 0..N k (N = keep_restarts members per iteration), a probability vector
-# each; uniform weights under the default rule.
+# checks): policies 0..N k (N = keep_restarts members per iteration, one more under the
+# robust rule), a probability vector each; uniform weights under the default rule, pure
+# on the last member (the robust one) under the robust rule.
 /usr/bin/python3 - "$tmp/whole/state.json" "$tmp/whole/config.yaml" <<'PY' || exit 1
 import json, os, re, sys
 j = json.load(open(sys.argv[1]))
 config = open(sys.argv[2]).read()
 uniform = "averaging: uniform" in config
-n = int(re.search(r"^keep_restarts: (\d+)$", config, re.M).group(1))
+robust = "averaging: robust" in config
+n = int(re.search(r"^keep_restarts: (\d+)$", config, re.M).group(1)) + (1 if robust else 0)
 pt = sorted(os.listdir(os.path.join(os.path.dirname(sys.argv[1]), "policies")))
 assert len(pt) == 2 * (1 + n * len(j["history"])), (n, pt)
 for k, h in enumerate(j["history"]):
@@ -145,6 +147,8 @@ for k, h in enumerate(j["history"]):
         assert len(w) == 1 + n * k and abs(sum(w) - 1) < 1e-9 and min(w) >= 0, (k, role, w)
         if uniform:
             assert max(abs(x - 1 / (k + 1)) for x in w) < 1e-12, (k, role, w)
+        if robust:
+            assert w[-1] == 1.0, (k, role, w)
 print(f"ok: state.json logs the averages of every iteration ({n} members per iteration)")
 PY
 

@@ -1292,6 +1292,134 @@ TEST(StlFspProblem, KeptRestartsJoinThePopulationAndTheRestrictedGame) {
   }
 }
 
+// A worst-case trainee (BrRequest::worst_case_temperature) is judged on its worst component,
+// whatever the mixture's weights: each restart's value is the min over the components of
+// its role's hard utility. Every epoch trains on every component and is judged on that
+// rollout.
+TEST(GradientBestResponse, WorstCaseTraineeIsJudgedOnItsWorstComponent) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  const policies::MixturePolicy opp = random_pair(3, 0.9);
+  trainers::GradientBrOptions options = one_restart(10);
+  options.restarts = 2;
+  bool worst_is_not_the_mean = false;
+  for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
+    trainers::BrRequest req = br_request(s, opp, role, 5);
+    req.worst_case_temperature = 50;
+    const trainers::BestResponse br = trainers::GradientBestResponse(options).train(req);
+    const bool ego = role == trainers::Role::kEgo;
+    ASSERT_EQ(br.ranked.size(), 2u);
+    for (const auto& ranked : br.ranked) {
+      // The trainee against each of the two components.
+      const trainers::PairBatch pairs = ego ? trainers::weighted_pairs({1.0}, {1.0, 1.0})
+                                            : trainers::weighted_pairs({1.0, 1.0}, {1.0});
+      const std::vector<double> rho =
+          ego ? trainers::pair_robustness(s, 1, ranked.policy, opp.stack, pairs, torch::kFloat)
+              : trainers::pair_robustness(s, 1, opp.stack, ranked.policy, pairs, torch::kFloat);
+      const double sign = ego ? 1.0 : -1.0;
+      const double worst = std::min(sign * rho[0], sign * rho[1]);
+      const double mean = sign * (0.9 * rho[0] + 0.1 * rho[1]);
+      EXPECT_NEAR(ranked.value, worst, 1e-5) << to_string(role) << ", restart " << ranked.restart;
+      if (std::abs(worst - mean) > 1e-3) worst_is_not_the_mean = true;
+    }
+    EXPECT_EQ(br.simulated_steps, 11 * 4 * 49);  // 11 rollouts of 2 restarts x 2 components
+  }
+  EXPECT_TRUE(worst_is_not_the_mean) << "the test cannot tell the min from the mean";
+}
+
+// Against one component the worst case is the expectation: -(1/t) log exp(-t u) = u, so a
+// worst-case BR trains as the plain BR does. (The ego role: against the vehicles' random
+// policies an opponent BR cannot move the ego's robustness, which the unreached goals
+// fix; the roles share the objective's sign.)
+TEST(GradientBestResponse, WorstCaseAgainstOneComponentIsThePlainBestResponse) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  at::Generator gen = at::detail::createCPUGenerator(8);
+  const policies::MixturePolicy opp{policies::LstmStack::random(1, {10, 2, 32}, gen, torch::kFloat),
+                                    {1.0}};
+  const trainers::GradientBestResponse oracle(one_restart(12));
+  trainers::BrRequest req = br_request(s, opp, trainers::Role::kEgo, 6);
+  const trainers::BestResponse plain = oracle.train(req);
+  req.worst_case_temperature = 50;
+  const trainers::BestResponse worst = oracle.train(req);
+  EXPECT_GT(plain.value, plain.curve.front() + 0.01) << "the BR must move for the test to bite";
+  EXPECT_NEAR(worst.value, plain.value, 1e-4);
+  EXPECT_EQ(worst.best_epoch, plain.best_epoch);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_LT(
+        (worst.policy.parameters()[i] - plain.policy.parameters()[i]).abs().max().item<double>(),
+        1e-3)
+        << "parameter " << i;
+  }
+}
+
+// The robust rule's problem appends, after each iteration's BRs, one robust member a player:
+// trained for its worst case against the other's whole population (the new BRs included),
+// its value that worst case.
+TEST(StlFspProblem, RobustMembersFaceTheWholePopulationLast) {
+  const envs::Scenario s = shipped_scenario("vehicles");
+  trainers::GradientBrOptions br = one_restart(3);
+  br.hidden = 8;
+  br.restarts = 2;
+  br.warm_start = true;
+  const trainers::GradientBestResponse gradient(br);
+  const WarmStartRecorder oracle(gradient);
+  trainers::StlFspOptions options{1, 5, false, br.hidden, torch::kFloat};
+  options.robust_members = true;
+  trainers::StlFspProblem problem(s, oracle, options, "");
+  EXPECT_EQ(problem.members_per_iteration(), 2u);
+  EXPECT_TRUE(problem.adds_robust_member());
+  for (int k = 0; k < 2; ++k) {
+    const size_t n = trainers::population_size(k, 2);
+    std::vector<double> last(n, 0.0);
+    last.back() = 1.0;
+    problem.add_best_responses(last, last, k);
+    const auto& ego = problem.population(trainers::Role::kEgo);
+    const auto& opp = problem.population(trainers::Role::kOpp);
+    ASSERT_EQ(ego.size(), n + 2);
+    // The ego's robust member faced opp[0..n] (the opponent's robust member came after it).
+    const std::vector<double> ego_row = trainers::population_payoffs(
+        s, 1, {ego[n + 1]}, {opp.begin(), opp.begin() + static_cast<ptrdiff_t>(n + 1)},
+        torch::kFloat);
+    const std::vector<double> opp_col = trainers::population_payoffs(
+        s, 1, {ego.begin(), ego.begin() + static_cast<ptrdiff_t>(n + 1)}, {opp[n + 1]},
+        torch::kFloat);
+    EXPECT_NEAR(problem.last_robust_member(trainers::Role::kEgo).value,
+                *std::min_element(ego_row.begin(), ego_row.end()), 1e-5);
+    EXPECT_NEAR(problem.last_robust_member(trainers::Role::kOpp).value,
+                -*std::max_element(opp_col.begin(), opp_col.end()), 1e-5);
+    for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
+      const auto& pop = problem.population(role);
+      const trainers::BestResponse& robust = problem.last_robust_member(role);
+      for (size_t i = 0; i < 4; ++i) {
+        EXPECT_TRUE(torch::equal(pop[n + 1].parameters()[i], robust.policy.parameters()[i]));
+        EXPECT_TRUE(torch::equal(pop[n].parameters()[i],
+                                 problem.last_best_response(role).policy.parameters()[i]));
+      }
+      // Two requests an iteration, the BR's and the robust member's; the robust member's
+      // warm start is the member with the best worst case in the restricted game so far.
+      const auto& offered = oracle.offered[role == trainers::Role::kEgo ? 0 : 1];
+      ASSERT_EQ(offered.size(), static_cast<size_t>(2 * (k + 1)));
+      ASSERT_TRUE(offered.back().has_value());
+      EXPECT_EQ(offered.back()->count(), 1);
+    }
+  }
+  // Iteration 1's robust warm start is the best guaranteed of the 3 members of iteration 0.
+  const std::vector<double> a =
+      trainers::population_payoffs(s, 1,
+                                   {problem.population(trainers::Role::kEgo).begin(),
+                                    problem.population(trainers::Role::kEgo).begin() + 3},
+                                   {problem.population(trainers::Role::kOpp).begin(),
+                                    problem.population(trainers::Role::kOpp).begin() + 3},
+                                   torch::kFloat);
+  size_t best = 0;
+  double best_worst = -INFINITY;
+  for (size_t i = 0; i < 3; ++i) {
+    const double worst = std::min({a[3 * i], a[3 * i + 1], a[3 * i + 2]});
+    if (worst > best_worst) best_worst = worst, best = i;
+  }
+  EXPECT_TRUE(torch::equal(oracle.offered[0].back()->parameters()[0],
+                           problem.population(trainers::Role::kEgo)[best].parameters()[0]));
+}
+
 // A spec whose robustness is NaN (sqrt of a negative margin) stops training with a
 // UserError naming the epoch, instead of training on garbage.
 TEST(GradientBestResponse, NonFiniteRobustnessStopsTraining) {

@@ -44,6 +44,12 @@ struct BrRequest {
   // fresh noise every epoch.
   double trainee_noise = 0;
   const NoiseBank* noise_bank = nullptr;
+  // > 0: maximise the role's worst case over the opponent's components instead of its
+  // expectation over the mixture (the weights only say which components count): train on
+  // the soft-min over components at this temperature, -(1/t) log sum_j exp(-t u_j) of the
+  // role's utilities u_j, and judge on the hard min. Deterministic players from the pair's
+  // own initial states, every component each epoch (no sampling): FSP's 'robust' rule.
+  double worst_case_temperature = 0;
 };
 
 struct BestResponse {

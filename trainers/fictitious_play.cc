@@ -16,7 +16,9 @@ AveragingRule parse_averaging_rule(const std::string& name) {
   if (name == "uniform") return AveragingRule::kUniform;
   if (name == "gwfp") return AveragingRule::kGeneralizedWeakened;
   if (name == "nash") return AveragingRule::kRestrictedNash;
-  throw UserError("unknown averaging rule '" + name + "' (expected 'uniform', 'gwfp' or 'nash')");
+  if (name == "robust") return AveragingRule::kRobust;
+  throw UserError("unknown averaging rule '" + name +
+                  "' (expected 'uniform', 'gwfp', 'nash' or 'robust')");
 }
 
 std::string to_string(AveragingRule rule) {
@@ -27,6 +29,8 @@ std::string to_string(AveragingRule rule) {
       return "gwfp";
     case AveragingRule::kRestrictedNash:
       return "nash";
+    case AveragingRule::kRobust:
+      return "robust";
   }
   return "?";
 }
@@ -55,7 +59,8 @@ std::pair<std::vector<double>, std::vector<double>> restricted_nash_weights(
 }
 
 std::vector<double> updated_weights(const std::vector<double>& weights, int k, AveragingRule rule) {
-  STLGAME_CHECK(rule != AveragingRule::kRestrictedNash, "the nash rule needs the payoff matrix");
+  STLGAME_CHECK(rule == AveragingRule::kUniform || rule == AveragingRule::kGeneralizedWeakened,
+                "the nash and robust rules do not weight BRs by their iteration");
   std::vector<double> out(weights.size() + 1);
   if (rule == AveragingRule::kUniform) {
     for (double& w : out) w = 1.0 / static_cast<double>(out.size());
@@ -131,8 +136,11 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
   const size_t n = population_size(state.next_iteration(), m);
   STLGAME_CHECK(state.ego_weights.size() == n && state.opp_weights.size() == n,
                 "population sizes must match the history");
-  STLGAME_CHECK(m == 1 || options.averaging == AveragingRule::kRestrictedNash,
-                "several members per iteration need the nash rule");
+  const bool robust = options.averaging == AveragingRule::kRobust;
+  STLGAME_CHECK(m == 1 || options.averaging == AveragingRule::kRestrictedNash || robust,
+                "several members per iteration need the nash or the robust rule");
+  STLGAME_CHECK(robust == problem.adds_robust_member(),
+                "the robust rule plays, and only it plays, robust members");
   STLGAME_CHECK(options.nash_step == 1.0 || options.averaging == AveragingRule::kRestrictedNash,
                 "a Nash step needs the nash rule");
   STLGAME_CHECK(
@@ -148,6 +156,9 @@ FspState run_fictitious_play(FspProblem& problem, const FspOptions& options, Fsp
           options.nash_equilibria, k + 1, options.nash_entropy_gap);
       state.ego_weights = stepped_weights(state.ego_weights, ego, options.nash_step);
       state.opp_weights = stepped_weights(state.opp_weights, opp, options.nash_step);
+    } else if (robust) {
+      state.ego_weights = pure(state.ego_weights.size() + m - 1, state.ego_weights.size() + m);
+      state.opp_weights = pure(state.opp_weights.size() + m - 1, state.opp_weights.size() + m);
     } else {
       state.ego_weights = updated_weights(state.ego_weights, k, options.averaging);
       state.opp_weights = updated_weights(state.opp_weights, k, options.averaging);

@@ -29,8 +29,14 @@ enum class AveragingRule {
   // The Nash equilibrium of the restricted game whose strategies are the policies found
   // so far (the double-oracle / PSRO meta-solver): needs FspProblem::payoff_matrix().
   kRestrictedNash,
+  // Pure profiles: each player plays its robust member, the last one add_best_responses
+  // appends, trained for its worst case against every member of the other's population
+  // (the cutting-plane / pure-strategy double oracle: the BRs that answer it are the cuts).
+  // Needs FspProblem::adds_robust_member().
+  kRobust,
 };
-AveragingRule parse_averaging_rule(const std::string& name);  // "uniform" | "gwfp" | "nash"
+// "uniform" | "gwfp" | "nash" | "robust"
+AveragingRule parse_averaging_rule(const std::string& name);
 std::string to_string(AveragingRule rule);
 
 class FspProblem {
@@ -50,8 +56,13 @@ class FspProblem {
   virtual int64_t simulated_steps() const { return 0; }
   // Policies that add_best_responses appends to each population, the BR first (the others:
   // runners-up of the same training, as more strategies for the restricted game). More than
-  // one only under the kRestrictedNash rule: the FP rules weight one BR per iteration.
+  // one only under the kRestrictedNash and kRobust rules: the FP rules weight one BR per
+  // iteration.
   virtual size_t members_per_iteration() const { return 1; }
+  // Whether the last member add_best_responses appends to each population is that player's
+  // robust member (trained for its worst case against the other's whole population, after
+  // the BRs were added to it): the kRobust rule plays it.
+  virtual bool adds_robust_member() const { return false; }
 };
 
 // Population size after k iterations with m members per iteration: the initial policy

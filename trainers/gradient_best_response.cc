@@ -74,6 +74,14 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   const int64_t judge_samples = noisy_play ? req.noise_bank->samples() : 1;
   // Whether the training rows are the exact expectation, which then also judges the restarts.
   const bool exact_rows = !sampled && !noisy_start && !noisy_play;
+  const double worst_case = req.worst_case_temperature;
+  STLGAME_CHECK(worst_case >= 0, "a worst-case temperature >= 0");
+  if (worst_case > 0 && !exact_rows) {
+    throw UserError(
+        "a worst-case BR plays every opponent component from the pair's own states "
+        "deterministically: it cannot sample opponents, perturb the initial states or "
+        "play stochastic players");
+  }
   const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
 
   at::Generator gen = at::detail::createCPUGenerator(req.seed);
@@ -179,13 +187,20 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     }
     return at::cat(blocks);
   };
-  // sign * E[hard rho] of each restart, from rows laid out [restarts, per restart].
+  // sign * E[hard rho] of each restart, from rows laid out [restarts, per restart]; with a
+  // worst-case trainee, the min over its rows (the components) of sign * hard rho.
   auto restart_values = [&](const at::Tensor& rho_hard, const at::Tensor& weight) {
-    return (rho_hard.detach() * weight * sign)
-        .view({restarts, -1})
-        .sum(1)
-        .to(at::kDouble)
-        .contiguous();
+    const at::Tensor u = rho_hard.detach() * sign;
+    const at::Tensor value = worst_case > 0 ? std::get<0>(u.view({restarts, -1}).min(1))
+                                            : (u * weight).view({restarts, -1}).sum(1);
+    return value.to(at::kDouble).contiguous();
+  };
+  // The training objective, summed over the restarts: the expectation over the rows, or the
+  // soft-min over each restart's components.
+  auto objective = [&](const at::Tensor& rho) {
+    if (worst_case == 0) return (rho * row_weight).sum() * sign;
+    const at::Tensor u = (rho * sign).view({restarts, -1});
+    return -(at::logsumexp(u * -worst_case, 1) / worst_case).sum();
   };
 
   std::vector<double> best(restarts, -std::numeric_limits<double>::infinity());
@@ -246,7 +261,7 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     if (req.progress) req.progress({req.role, epoch, options_.epochs, epoch_best});
     if (last) break;
 
-    const at::Tensor loss = -(train_rho(*r) * row_weight).sum() * sign;
+    const at::Tensor loss = -objective(train_rho(*r));
     if (!std::isfinite(loss.item<double>())) {
       throw UserError("gradient BR (" + to_string(req.role) + ") diverged: non-finite loss at " +
                       "epoch " + std::to_string(epoch) + "; lower --lr or --temperature");

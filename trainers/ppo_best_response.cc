@@ -82,6 +82,8 @@ BestResponse PpoBestResponse::train(const BrRequest& req) const {
   // (FspConfig::validate refuses --action-noise with --br ppo before any work starts)
   STLGAME_CHECK(!opponent.stochastic() && req.trainee_noise == 0,
                 "PPO best responses play deterministic components only");
+  // (and refuses the 'robust' averaging rule with --br ppo)
+  STLGAME_CHECK(req.worst_case_temperature == 0, "PPO best responses maximise expectations only");
   const auto options = at::TensorOptions().dtype(o.dtype);
   const double sign = req.role == Role::kEgo ? 1.0 : -1.0;
   const int64_t components = opponent.stack.count();

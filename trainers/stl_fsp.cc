@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <numeric>
 #include <thread>
 
@@ -127,8 +128,10 @@ void StlFspProblem::load_populations_from(const std::string& dir, size_t count) 
   payoffs_.clear();
   payoff_size_ = 0;
   // Iterations 0..k-1 evaluated the restricted game of these members; before iteration 0
-  // (count 1) nothing was evaluated yet.
-  loaded_size_ = count > 1 ? count : 0;
+  // (count 1) nothing was evaluated yet. The robust members' warm starts evaluate it at the
+  // start of an iteration, so there iteration k - 1 evaluated it without its own members.
+  const size_t m = members_per_iteration();
+  loaded_size_ = !options_.robust_members ? (count > 1 ? count : 0) : (count > m ? count - m : 0);
   for (Role role : {Role::kEgo, Role::kOpp}) {
     auto& pop = role == Role::kEgo ? ego_ : opp_;
     pop.clear();
@@ -202,7 +205,7 @@ policies::MixturePolicy StlFspProblem::mixture(Role role,
 
 std::optional<policies::LstmStack> StlFspProblem::previous_best_response(Role role) const {
   const auto& pop = population(role);
-  const size_t added = options_.keep_restarts;  // members per iteration, after pi_0
+  const size_t added = members_per_iteration();  // after pi_0; the BR first
   if (pop.size() <= added) return std::nullopt;
   return pop[pop.size() - added];
 }
@@ -211,6 +214,15 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                                        const std::vector<double>& opp_weights, int iteration) {
   (void)iteration;  // the populations' sizes say where the new members go
   STLGAME_CHECK(ego_.size() == opp_.size(), "populations of one size");
+  // The robust members' warm starts rank the members of whole iterations, before the BRs.
+  std::vector<policies::LstmStack> robust_warm[2];
+  if (options_.robust_members) {
+    for (const Role role : {Role::kEgo, Role::kOpp}) {
+      for (const size_t i : best_guaranteed_members(role, options_.warm_members)) {
+        robust_warm[role == Role::kEgo ? 0 : 1].push_back(population(role)[i]);
+      }
+    }
+  }
   const size_t index = ego_.size();  // population slot of the new BRs
   const policies::MixturePolicy ego_avg = mixture(Role::kEgo, ego_weights);
   const policies::MixturePolicy opp_avg = mixture(Role::kOpp, opp_weights);
@@ -264,6 +276,63 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   }
   last_ego_ = std::move(ego_br);
   last_opp_ = std::move(opp_br);
+  if (!options_.robust_members) return;
+
+  // Each robust member faces the other's whole population, uniformly weighted (the worst
+  // case reads only the support), in the slot after the BRs' members.
+  const size_t slot = ego_.size();
+  const policies::MixturePolicy every_ego =
+      mixture(Role::kEgo, std::vector<double>(ego_.size(), 1.0 / ego_.size()));
+  const policies::MixturePolicy every_opp =
+      mixture(Role::kOpp, std::vector<double>(opp_.size(), 1.0 / opp_.size()));
+  BrRequest robust_ego{&scenario_,
+                       options_.init,
+                       Role::kEgo,
+                       &every_opp,
+                       derived_seed(options_.seed, slot, Role::kEgo),
+                       policies::LstmStack::concat(robust_warm[0]),
+                       progress_};
+  BrRequest robust_opp{&scenario_,
+                       options_.init,
+                       Role::kOpp,
+                       &every_ego,
+                       derived_seed(options_.seed, slot, Role::kOpp),
+                       policies::LstmStack::concat(robust_warm[1]),
+                       progress_};
+  robust_ego.worst_case_temperature = options_.robust_temperature;
+  robust_opp.worst_case_temperature = options_.robust_temperature;
+  auto [ego_robust, opp_robust] =
+      train_best_responses(oracle_, robust_ego, robust_opp, options_.parallel_best_responses);
+  for (const Role role : {Role::kEgo, Role::kOpp}) {
+    const BestResponse& r = role == Role::kEgo ? ego_robust : opp_robust;
+    simulated_steps_ += r.simulated_steps;
+    if (!policy_dir_.empty()) r.policy.save(policy_path(policy_dir_, role, slot));
+    (role == Role::kEgo ? ego_ : opp_).push_back(r.policy);
+    (role == Role::kEgo ? ego_noise_ : opp_noise_).push_back(0.0);
+  }
+  last_robust_ego_ = std::move(ego_robust);
+  last_robust_opp_ = std::move(opp_robust);
+}
+
+std::vector<size_t> StlFspProblem::best_guaranteed_members(Role role, size_t count) {
+  extend_payoffs();
+  const size_t n = payoff_size_;
+  const bool ego = role == Role::kEgo;
+  std::vector<double> guarantee(n);  // role's worst-case utility per member
+  for (size_t i = 0; i < n; ++i) {
+    double worst = std::numeric_limits<double>::infinity();
+    for (size_t j = 0; j < n; ++j) {
+      const double u = ego ? payoffs_[i * n + j] : -payoffs_[j * n + i];
+      worst = std::min(worst, u);
+    }
+    guarantee[i] = worst;
+  }
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(),
+                   [&guarantee](size_t a, size_t b) { return guarantee[a] > guarantee[b]; });
+  order.resize(std::min(count, order.size()));
+  return order;
 }
 
 std::vector<size_t> StlFspProblem::best_members(Role role, const std::vector<double>& other_weights,
@@ -292,7 +361,7 @@ std::vector<size_t> StlFspProblem::best_members(Role role, const std::vector<dou
 
 void StlFspProblem::extend_payoffs() {
   STLGAME_CHECK(ego_.size() == opp_.size(), "populations of one size");
-  const size_t m = options_.keep_restarts;
+  const size_t m = members_per_iteration();
   STLGAME_CHECK(ego_.size() % m == 1 % m, "populations grown by whole iterations");
   if (payoff_size_ == ego_.size()) return;  // up to date: nothing to stack or roll out
   const policies::LstmStack ego = policies::LstmStack::concat(ego_);

@@ -66,6 +66,12 @@ struct StlFspOptions {
   double action_noise = 0;
   int64_t noise_samples = 8;
   bool deterministic_best_responses = false;
+  // The 'robust' averaging rule: after the BRs, add_best_responses trains one more member
+  // per player, for its worst case against every member of the other's population (the new
+  // BRs included; BrRequest::worst_case_temperature), warm-started from the warm_members
+  // members with the best worst cases in the restricted game, and appends it last.
+  bool robust_members = false;
+  double robust_temperature = 50;
 };
 
 class StlFspProblem final : public FspProblem {
@@ -79,7 +85,10 @@ class StlFspProblem final : public FspProblem {
                  const std::vector<double>& opp_weights) override;
   std::vector<double> payoff_matrix() override;
   int64_t simulated_steps() const override { return simulated_steps_; }
-  size_t members_per_iteration() const override { return options_.keep_restarts; }
+  size_t members_per_iteration() const override {
+    return options_.keep_restarts + (options_.robust_members ? 1 : 0);
+  }
+  bool adds_robust_member() const override { return options_.robust_members; }
 
   // Reloads the first `count` policies of each population from policy_dir (resume).
   void load_populations(size_t count) { load_populations_from(policy_dir_, count); }
@@ -103,6 +112,10 @@ class StlFspProblem final : public FspProblem {
   // The two BRs of the last iteration (training curve, diagnostics, budget), for logs.
   const BestResponse& last_best_response(Role role) const {
     return role == Role::kEgo ? last_ego_ : last_opp_;
+  }
+  // The robust members' training of the last iteration (options.robust_members), for logs.
+  const BestResponse& last_robust_member(Role role) const {
+    return role == Role::kEgo ? last_robust_ego_ : last_robust_opp_;
   }
 
   // UserError unless `stack` is one policy of this run's shape with finite weights.
@@ -138,11 +151,15 @@ class StlFspProblem final : public FspProblem {
   double best_response_noise() const {
     return options_.deterministic_best_responses ? 0.0 : options_.action_noise;
   }
-  BestResponse last_ego_, last_opp_;
+  // The indices of `role`'s `count` members (all, if fewer) with the best worst case
+  // against the other's whole population in the restricted game, best first.
+  std::vector<size_t> best_guaranteed_members(Role role, size_t count);
+  BestResponse last_ego_, last_opp_, last_robust_ego_, last_robust_opp_;
   // payoff_matrix() of the first payoff_size_ members of each population, row-major.
   std::vector<double> payoffs_;
   size_t payoff_size_ = 0;
-  size_t loaded_size_ = 0;  // the populations load_populations restored (their games were paid)
+  // The members of the populations load_populations restored whose games were paid.
+  size_t loaded_size_ = 0;
   int64_t simulated_steps_ = 0;
 };
 
