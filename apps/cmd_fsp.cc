@@ -3,13 +3,15 @@
 //   RUN/config.yaml        the resolved options (every setting, including defaults)
 //   RUN/scenario.yaml      the scenario as read
 //   RUN/policies/*.pt      every policy: ego_000 / opp_000 initial, then per iteration the BR
-//                          (and with --keep-restarts N its N-1 runners-up, the slots after it)
+//                          (and with --keep-restarts N its N-1 runners-up, the slots after it;
+//                          under --averaging robust the robust member last)
 //   RUN/state.json         mixture weights and the per-iteration log (what --resume reads)
 //   RUN/exploitability.csv one row per iteration
 //   RUN/summary.json       final numbers, and the best iterate of the last 10 logged
 //   RUN/trajectories.csv   sampled trajectories of the current average profile (the
 //                          components are population indices: policies/ROLE_NNN.pt)
-//   RUN/training/ROLE_NNN.csv  the training log of each BR (per epoch, or per PPO update)
+//   RUN/training/ROLE_NNN.csv  the training log of each BR (per epoch, or per PPO update) and
+//                          robust member
 //   RUN/exploit_K.json     `stlgame exploit` results (its default --out)
 //   RUN/meta_game_K.csv    `stlgame meta-game`: the restricted game of iteration K
 //   RUN/sessions.csv       per session that ran iterations: its first iteration, git
@@ -411,9 +413,9 @@ void register_fsp_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--keep-restarts", c.keep_restarts,
                   "with --averaging nash or robust: each BR adds its N best restarts to the "
-                  "population "
-                  "(the BR and N-1 runners-up), more strategies for the restricted game at no "
-                  "extra training")
+                  "population (the BR and N-1 runners-up), more strategies for the restricted "
+                  "game at no extra BR training (under robust, more members for the robust "
+                  "members to train against)")
       ->capture_default_str();
   cmd->add_option("--nash-equilibria", c.nash_equilibria,
                   "with --averaging nash: the averages are the mean of N equilibria of the "

@@ -28,16 +28,18 @@ class Progress {
     std::lock_guard<std::mutex> lock(mutex_);
     auto& slot = p.role == trainers::Role::kEgo ? ego_ : opp_;
     slot = p;
+    // The robust rule's robust members train after the BRs, named apart from them.
+    auto kind = [](const trainers::BrProgress& q) { return q.worst_case ? "robust" : "BR"; };
     if (live_) {
       std::fprintf(stderr,
-                   "\r[%s] iteration %d/%d  BR ego step %d/%d best %.4f  BR opp step "
+                   "\r[%s] iteration %d/%d  %s ego step %d/%d best %.4f  %s opp step "
                    "%d/%d best %.4f   ",
-                   tag_, iteration_ + 1, iterations_, ego_.epoch, ego_.epochs, ego_.best_value,
-                   opp_.epoch, opp_.epochs, opp_.best_value);
+                   tag_, iteration_ + 1, iterations_, kind(ego_), ego_.epoch, ego_.epochs,
+                   ego_.best_value, kind(opp_), opp_.epoch, opp_.epochs, opp_.best_value);
     } else if (p.epoch % 50 == 0 || p.epoch == p.epochs) {
-      std::fprintf(stderr, "[%s] iteration %d/%d BR %s step %d/%d best %.4f\n", tag_,
-                   iteration_ + 1, iterations_, trainers::to_string(p.role).c_str(), p.epoch,
-                   p.epochs, p.best_value);
+      std::fprintf(stderr, "[%s] iteration %d/%d %s %s step %d/%d best %.4f\n", tag_,
+                   iteration_ + 1, iterations_, kind(p), trainers::to_string(p.role).c_str(),
+                   p.epoch, p.epochs, p.best_value);
     }
   }
   void end_iteration(const trainers::IterationSummary& s, int done_this_session) {

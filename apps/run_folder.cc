@@ -281,6 +281,13 @@ std::vector<double> RunFolder::average_weights(int k, Role role) const {
         trainers::population_payoffs(scenario, init, ego, opp, options), n, n);
     return role == Role::kEgo ? x : y;
   }
+  if (averaging == trainers::AveragingRule::kRobust) {
+    // (robust runs always log them; a hand-edited file may not) pure on the robust member
+    // of iteration k - 1, the last of its members
+    std::vector<double> weights(population_size(k), 0.0);
+    weights.back() = 1.0;
+    return weights;
+  }
   // uniform and gwfp give both players the same weights
   std::vector<double> weights{1.0};
   for (int j = 0; j < k; ++j) weights = trainers::updated_weights(weights, j, averaging);

@@ -8,7 +8,8 @@
 // A run's policies are named by a selection string:
 //   avg       the final average (weights of the last finished iteration)
 //   avg=k     the averages of iteration k (k FSP updates: the first 1 + N k population
-//             members, N = keep_restarts, 1 by default), k in 0..done
+//             members, N = keep_restarts, 1 by default, and one more under the robust
+//             rule: FspConfig::members_per_iteration), k in 0..done
 //   avg=i-j   the mean of the averages of iterations i..j (a tail mean: a mixture over the
 //             populations of iteration j, never more exploitable than those averages are
 //             on average, docs/fsp.md "Smoothed averages")

@@ -28,6 +28,10 @@ targets=("(start-up)"
          "iteration 3/5  exploitability"
          "iteration 4/5 BR opp step 0/"
          "iteration 5/5 BR ego step 0/")
+# Under the robust rule one kill lands in the robust members' training, after the BRs.
+for flag in "$@"; do
+  [ "$flag" = robust ] && targets[5]="iteration 4/5 robust opp step 0/"
+done
 round=0
 "$bin" "${args[@]}" --out "$tmp/killed" >/dev/null 2>"$tmp/p$round.log" &
 pid=$!

@@ -1292,6 +1292,35 @@ TEST(StlFspProblem, KeptRestartsJoinThePopulationAndTheRestrictedGame) {
   }
 }
 
+// The worst-case BR's training objective: the soft-min lies within log(K) / t below each
+// row's min, and its gradient is the softmax of -t u, the most weight on the smallest entry
+// (a soft-max, or a sign slip, would put it on the largest).
+TEST(GradientBestResponse, SoftMinLiesBelowTheMinAndWeighsItMost) {
+  const at::Tensor u = torch::tensor({0.3, 0.1, 0.2, -0.5, 0.4, 0.4}, torch::kDouble)
+                           .view({2, 3})
+                           .requires_grad_(true);
+  const double t = 10;
+  const at::Tensor m = trainers::soft_min(u, t);
+  ASSERT_EQ(m.sizes(), at::IntArrayRef({2}));
+  // By hand: -(1/t) log(exp(-3) + exp(-1) + exp(-2)) and -(1/t) log(exp(5) + 2 exp(-4)).
+  EXPECT_NEAR(m[0].item<double>(), -std::log(std::exp(-3.0) + std::exp(-1.0) + std::exp(-2.0)) / t,
+              1e-12);
+  EXPECT_NEAR(m[1].item<double>(), -std::log(std::exp(5.0) + 2 * std::exp(-4.0)) / t, 1e-12);
+  for (int r = 0; r < 2; ++r) {
+    const double row_min = u[r].min().item<double>();
+    EXPECT_LE(m[r].item<double>(), row_min);
+    EXPECT_GE(m[r].item<double>(), row_min - std::log(3.0) / t);
+  }
+  m.sum().backward();
+  const at::Tensor g = u.grad();
+  const double z0 = std::exp(-3.0) + std::exp(-1.0) + std::exp(-2.0);
+  EXPECT_NEAR(g[0][1].item<double>(), std::exp(-1.0) / z0, 1e-12);  // the row's min
+  EXPECT_NEAR(g[0][0].item<double>(), std::exp(-3.0) / z0, 1e-12);
+  EXPECT_NEAR(g.sum(1)[0].item<double>(), 1.0, 1e-12);
+  EXPECT_NEAR(g.sum(1)[1].item<double>(), 1.0, 1e-12);
+  EXPECT_GT(g[1][0].item<double>(), 0.99);  // -0.5, far below the others
+}
+
 // A worst-case trainee (BrRequest::worst_case_temperature) is judged on its worst component,
 // whatever the mixture's weights: each restart's value is the min over the components of
 // its role's hard utility. Every epoch trains on every component and is judged on that
@@ -1364,6 +1393,7 @@ TEST(StlFspProblem, RobustMembersFaceTheWholePopulationLast) {
   const WarmStartRecorder oracle(gradient);
   trainers::StlFspOptions options{1, 5, false, br.hidden, torch::kFloat};
   options.robust_members = true;
+  options.warm_from_best_member = true;
   trainers::StlFspProblem problem(s, oracle, options, "");
   EXPECT_EQ(problem.members_per_iteration(), 2u);
   EXPECT_TRUE(problem.adds_robust_member());
@@ -1395,29 +1425,55 @@ TEST(StlFspProblem, RobustMembersFaceTheWholePopulationLast) {
                                  problem.last_best_response(role).policy.parameters()[i]));
       }
       // Two requests an iteration, the BR's and the robust member's; the robust member's
-      // warm start is the member with the best worst case in the restricted game so far.
+      // warm start (warm_from_best_member) is a member of the restricted game so far.
       const auto& offered = oracle.offered[role == trainers::Role::kEgo ? 0 : 1];
       ASSERT_EQ(offered.size(), static_cast<size_t>(2 * (k + 1)));
       ASSERT_TRUE(offered.back().has_value());
       EXPECT_EQ(offered.back()->count(), 1);
     }
   }
-  // Iteration 1's robust warm start is the best guaranteed of the 3 members of iteration 0.
-  const std::vector<double> a =
-      trainers::population_payoffs(s, 1,
-                                   {problem.population(trainers::Role::kEgo).begin(),
-                                    problem.population(trainers::Role::kEgo).begin() + 3},
-                                   {problem.population(trainers::Role::kOpp).begin(),
-                                    problem.population(trainers::Role::kOpp).begin() + 3},
-                                   torch::kFloat);
-  size_t best = 0;
-  double best_worst = -INFINITY;
+  // Iteration 1's robust warm starts are the best guaranteed of the 3 members a player of
+  // iteration 0: the ego's by its row's min, the opponent's by its column's max (the
+  // least), the guarantees distinct so that a wrong order would show.
+  const auto& ego = problem.population(trainers::Role::kEgo);
+  const auto& opp = problem.population(trainers::Role::kOpp);
+  const std::vector<double> a = trainers::population_payoffs(
+      s, 1, {ego.begin(), ego.begin() + 3}, {opp.begin(), opp.begin() + 3}, torch::kFloat);
+  std::vector<double> ego_worst(3), opp_worst(3);
   for (size_t i = 0; i < 3; ++i) {
-    const double worst = std::min({a[3 * i], a[3 * i + 1], a[3 * i + 2]});
-    if (worst > best_worst) best_worst = worst, best = i;
+    ego_worst[i] = std::min({a[3 * i], a[3 * i + 1], a[3 * i + 2]});
+    opp_worst[i] = -std::max({a[i], a[3 + i], a[6 + i]});
   }
-  EXPECT_TRUE(torch::equal(oracle.offered[0].back()->parameters()[0],
-                           problem.population(trainers::Role::kEgo)[best].parameters()[0]));
+  for (const auto* worst : {&ego_worst, &opp_worst}) {
+    std::vector<double> sorted = *worst;
+    std::sort(sorted.begin(), sorted.end());
+    EXPECT_GT(sorted[2] - sorted[1], 1e-6) << "tied guarantees cannot test the ranking";
+  }
+  const size_t best_ego = std::max_element(ego_worst.begin(), ego_worst.end()) - ego_worst.begin();
+  const size_t best_opp = std::max_element(opp_worst.begin(), opp_worst.end()) - opp_worst.begin();
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_TRUE(
+        torch::equal(oracle.offered[0].back()->parameters()[i], ego[best_ego].parameters()[i]));
+    EXPECT_TRUE(
+        torch::equal(oracle.offered[1].back()->parameters()[i], opp[best_opp].parameters()[i]));
+  }
+  // Without warm_from_best_member the warm start is the previous robust member (none at
+  // iteration 0).
+  const WarmStartRecorder plain_oracle(gradient);
+  options.warm_from_best_member = false;
+  trainers::StlFspProblem previous(s, plain_oracle, options, "");
+  previous.add_best_responses({1.0}, {1.0}, 0);
+  previous.add_best_responses({0.0, 0.0, 1.0}, {0.0, 0.0, 1.0}, 1);
+  for (const trainers::Role role : {trainers::Role::kEgo, trainers::Role::kOpp}) {
+    const auto& offered = plain_oracle.offered[role == trainers::Role::kEgo ? 0 : 1];
+    ASSERT_EQ(offered.size(), 4u);
+    EXPECT_FALSE(offered[1].has_value());
+    ASSERT_TRUE(offered[3].has_value());
+    for (size_t i = 0; i < 4; ++i) {
+      EXPECT_TRUE(
+          torch::equal(offered[3]->parameters()[i], previous.population(role)[2].parameters()[i]));
+    }
+  }
 }
 
 // A spec whose robustness is NaN (sqrt of a negative margin) stops training with a

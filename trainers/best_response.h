@@ -24,7 +24,8 @@ struct BrProgress {
   Role role = Role::kEgo;
   int epoch = 0;
   int epochs = 0;
-  double best_value = 0;  // best expected hard utility for `role` so far
+  double best_value = 0;    // best expected hard utility for `role` so far
+  bool worst_case = false;  // a worst-case trainee (the robust rule's robust member)
 };
 using BrProgressCallback = std::function<void(const BrProgress&)>;
 
@@ -104,6 +105,11 @@ struct GradientBrOptions {
   int64_t hidden = 32;
   at::ScalarType dtype = at::kFloat;
 };
+
+// The soft-min of each row of u [R, K] at temperature t > 0, -(1/t) log sum_j exp(-t u_ij)
+// [R]: within log(K) / t below the row's min, its gradient the softmax of -t u (weights
+// that sum to 1, the most on the smallest entry). A worst-case BR trains on it.
+at::Tensor soft_min(const at::Tensor& u, double temperature);
 
 // Maximises E[rho] (ego) or E[-rho] (opponent) by backpropagating through the whole
 // rollout: both dynamics, the opponent's (frozen but in-graph) reaction, and the spec.

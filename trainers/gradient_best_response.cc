@@ -199,8 +199,7 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   // soft-min over each restart's components.
   auto objective = [&](const at::Tensor& rho) {
     if (worst_case == 0) return (rho * row_weight).sum() * sign;
-    const at::Tensor u = (rho * sign).view({restarts, -1});
-    return -(at::logsumexp(u * -worst_case, 1) / worst_case).sum();
+    return soft_min((rho * sign).view({restarts, -1}), worst_case).sum();
   };
 
   std::vector<double> best(restarts, -std::numeric_limits<double>::infinity());
@@ -258,7 +257,7 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
     }
     const double epoch_best = *std::max_element(best.begin(), best.end());
     out.curve.push_back(epoch_best);
-    if (req.progress) req.progress({req.role, epoch, options_.epochs, epoch_best});
+    if (req.progress) req.progress({req.role, epoch, options_.epochs, epoch_best, worst_case > 0});
     if (last) break;
 
     const at::Tensor loss = -objective(train_rho(*r));
@@ -291,6 +290,11 @@ BestResponse GradientBestResponse::train(const BrRequest& req) const {
   out.best_restart = chosen % n;
   out.best_semantics = chosen / n;
   return out;
+}
+
+at::Tensor soft_min(const at::Tensor& u, double temperature) {
+  STLGAME_CHECK(u.dim() == 2 && temperature > 0, "rows of utilities and a temperature > 0");
+  return -at::logsumexp(u * -temperature, 1) / temperature;
 }
 
 PairBatch weighted_pairs(const std::vector<double>& ego_weights,

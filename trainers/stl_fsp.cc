@@ -214,13 +214,22 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                                        const std::vector<double>& opp_weights, int iteration) {
   (void)iteration;  // the populations' sizes say where the new members go
   STLGAME_CHECK(ego_.size() == opp_.size(), "populations of one size");
-  // The robust members' warm starts rank the members of whole iterations, before the BRs.
-  std::vector<policies::LstmStack> robust_warm[2];
+  // The robust members' warm starts (used when the oracle warm-starts): the previous robust
+  // member, or with warm_from_best_member the members with the best worst cases in the
+  // restricted game of whole iterations, ranked before the BRs join it.
+  std::optional<policies::LstmStack> robust_warm[2];
   if (options_.robust_members) {
     for (const Role role : {Role::kEgo, Role::kOpp}) {
-      for (const size_t i : best_guaranteed_members(role, options_.warm_members)) {
-        robust_warm[role == Role::kEgo ? 0 : 1].push_back(population(role)[i]);
+      auto& warm = robust_warm[role == Role::kEgo ? 0 : 1];
+      if (!options_.warm_from_best_member) {
+        if (population(role).size() > 1) warm = population(role).back();
+        continue;
       }
+      std::vector<policies::LstmStack> chosen;
+      for (const size_t i : best_guaranteed_members(role, options_.warm_members)) {
+        chosen.push_back(population(role)[i]);
+      }
+      warm = policies::LstmStack::concat(chosen);
     }
   }
   const size_t index = ego_.size();  // population slot of the new BRs
@@ -290,14 +299,14 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
                        Role::kEgo,
                        &every_opp,
                        derived_seed(options_.seed, slot, Role::kEgo),
-                       policies::LstmStack::concat(robust_warm[0]),
+                       robust_warm[0],
                        progress_};
   BrRequest robust_opp{&scenario_,
                        options_.init,
                        Role::kOpp,
                        &every_ego,
                        derived_seed(options_.seed, slot, Role::kOpp),
-                       policies::LstmStack::concat(robust_warm[1]),
+                       robust_warm[1],
                        progress_};
   robust_ego.worst_case_temperature = options_.robust_temperature;
   robust_opp.worst_case_temperature = options_.robust_temperature;

@@ -55,7 +55,8 @@ struct StlFspOptions {
   size_t warm_members = 1;
   // Members each BR adds to its population: the BR and its keep_restarts - 1 best
   // runner-up restarts (BestResponse::ranked), more strategies for the restricted game at
-  // no extra training. The oracle must rank at least this many.
+  // no extra BR training (robust members train against them all). The oracle must rank at
+  // least this many.
   size_t keep_restarts = 1;
   // Stochastic components (NoiseBank): > 0, every member plays with per-step Gaussian noise
   // of this std on its pre-squash action, and every expectation is the mean over
@@ -68,8 +69,10 @@ struct StlFspOptions {
   bool deterministic_best_responses = false;
   // The 'robust' averaging rule: after the BRs, add_best_responses trains one more member
   // per player, for its worst case against every member of the other's population (the new
-  // BRs included; BrRequest::worst_case_temperature), warm-started from the warm_members
-  // members with the best worst cases in the restricted game, and appends it last.
+  // BRs included; BrRequest::worst_case_temperature), and appends it last. Its warm start
+  // (when the oracle warm-starts) is the previous robust member, or with
+  // warm_from_best_member the warm_members members with the best worst cases in the
+  // restricted game.
   bool robust_members = false;
   double robust_temperature = 50;
 };
