@@ -282,7 +282,7 @@ void run_fsp(FspArgs args) {
   trainers::FspState state;
   // A run killed before its first state.json has done no iteration yet.
   if (resuming && io::path_exists(dir + "/state.json"))
-    state = read_state(dir, config.members_per_iteration());
+    state = read_state(dir, members_per_iteration(config));
 
   if (!resuming) io::write_file_atomic(dir + "/scenario.yaml", scenario.source_text);
   write_state(dir, state);

@@ -89,11 +89,6 @@ struct FspConfig {
   static FspConfig from_yaml(const std::string& text, const std::string& source);
   // Refuses bad settings before any work starts; each message names the flag.
   void validate() const;
-  // Population members per iteration: the BR and its kept runners-up, and with averaging
-  // robust the robust member after them.
-  size_t members_per_iteration() const {
-    return static_cast<size_t>(keep_restarts) + (averaging == "robust" ? 1 : 0);
-  }
   // Refuses a key set on the command line (`given`, config.yaml spelling) that this run's
   // trainer never reads: the gradient BR's optimiser and training semantics with --br ppo,
   // the --ppo-* settings with --br grad, and the budget flags --br ppo reads only when

@@ -86,6 +86,8 @@ trainers::StlFspOptions fsp_options(const FspConfig& c) {
   return o;
 }
 
+size_t members_per_iteration(const FspConfig& c) { return fsp_options(c).members_per_iteration(); }
+
 std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& c) {
   if (c.br == "ppo") return std::make_unique<trainers::PpoBestResponse>(ppo_options(c));
   return std::make_unique<trainers::GradientBestResponse>(gradient_options(c));
@@ -193,7 +195,7 @@ RunFolder RunFolder::open(const std::string& dir) {
   if (!io::path_exists(dir + "/state.json")) {
     throw UserError("'" + dir + "' has no state.json (the run has not started)");
   }
-  run.state = read_state(dir, run.config.members_per_iteration());
+  run.state = read_state(dir, members_per_iteration(run.config));
   return run;
 }
 
@@ -247,7 +249,7 @@ BestIterate RunFolder::best_logged_iteration(int last, int window, const std::st
 }
 
 size_t RunFolder::population_size(int k) const {
-  return trainers::population_size(k, config.members_per_iteration());
+  return trainers::population_size(k, members_per_iteration(config));
 }
 
 int RunFolder::best_response_slot(int k) const {

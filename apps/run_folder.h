@@ -9,7 +9,7 @@
 //   avg       the final average (weights of the last finished iteration)
 //   avg=k     the averages of iteration k (k FSP updates: the first 1 + N k population
 //             members, N = keep_restarts, 1 by default, and one more under the robust
-//             rule: FspConfig::members_per_iteration), k in 0..done
+//             rule: members_per_iteration), k in 0..done
 //   avg=i-j   the mean of the averages of iterations i..j (a tail mean: a mixture over the
 //             populations of iteration j, never more exploitable than those averages are
 //             on average, docs/fsp.md "Smoothed averages")
@@ -53,6 +53,8 @@ trainers::PpoOptions ppo_options(const FspConfig& config);
 std::unique_ptr<trainers::BestResponseOracle> make_oracle(const FspConfig& config);
 // The FSP problem's options a run's settings imply (trainers::StlFspProblem).
 trainers::StlFspOptions fsp_options(const FspConfig& config);
+// The population members a run adds per iteration (StlFspOptions::members_per_iteration).
+size_t members_per_iteration(const FspConfig& config);
 
 // RUN/state.json: the mixture weights and the per-iteration log. Written atomically;
 // read_state checks that the weights match the history, with `members_per_iteration`

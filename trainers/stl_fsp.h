@@ -75,6 +75,9 @@ struct StlFspOptions {
   // restricted game.
   bool robust_members = false;
   double robust_temperature = 50;
+  // The members add_best_responses appends to each population per iteration: the BR, its
+  // keep_restarts - 1 runners-up and the robust member.
+  size_t members_per_iteration() const { return keep_restarts + (robust_members ? 1 : 0); }
 };
 
 class StlFspProblem final : public FspProblem {
@@ -88,9 +91,7 @@ class StlFspProblem final : public FspProblem {
                  const std::vector<double>& opp_weights) override;
   std::vector<double> payoff_matrix() override;
   int64_t simulated_steps() const override { return simulated_steps_; }
-  size_t members_per_iteration() const override {
-    return options_.keep_restarts + (options_.robust_members ? 1 : 0);
-  }
+  size_t members_per_iteration() const override { return options_.members_per_iteration(); }
   bool adds_robust_member() const override { return options_.robust_members; }
 
   // Reloads the first `count` policies of each population from policy_dir (resume).
