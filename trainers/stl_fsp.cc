@@ -225,44 +225,23 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
         if (population(role).size() > 1) warm = population(role).back();
         continue;
       }
-      std::vector<policies::LstmStack> chosen;
-      for (const size_t i : best_guaranteed_members(role, options_.warm_members)) {
-        chosen.push_back(population(role)[i]);
-      }
-      warm = policies::LstmStack::concat(chosen);
+      warm = members(role, best_guaranteed_members(role, options_.warm_members));
     }
   }
   const size_t index = ego_.size();  // population slot of the new BRs
   const policies::MixturePolicy ego_avg = mixture(Role::kEgo, ego_weights);
   const policies::MixturePolicy opp_avg = mixture(Role::kOpp, opp_weights);
-  BrRequest ego_req{&scenario_,
-                    options_.init,
-                    Role::kEgo,
-                    &opp_avg,
-                    derived_seed(options_.seed, index, Role::kEgo),
-                    previous_best_response(Role::kEgo),
-                    progress_};
-  BrRequest opp_req{&scenario_,
-                    options_.init,
-                    Role::kOpp,
-                    &ego_avg,
-                    derived_seed(options_.seed, index, Role::kOpp),
-                    previous_best_response(Role::kOpp),
-                    progress_};
+  BrRequest ego_req = request(Role::kEgo, opp_avg, index, previous_best_response(Role::kEgo));
+  BrRequest opp_req = request(Role::kOpp, ego_avg, index, previous_best_response(Role::kOpp));
   for (BrRequest* req : {&ego_req, &opp_req}) {
     req->trainee_noise = best_response_noise();
     if (options_.action_noise > 0) req->noise_bank = &bank_;
   }
   if (options_.warm_from_best_member) {
-    auto members = [this](Role role, const std::vector<double>& other_weights) {
-      std::vector<policies::LstmStack> chosen;
-      for (const size_t i : best_members(role, other_weights, options_.warm_members)) {
-        chosen.push_back(population(role)[i]);
-      }
-      return policies::LstmStack::concat(chosen);
-    };
-    ego_req.warm_start = members(Role::kEgo, opp_weights);
-    opp_req.warm_start = members(Role::kOpp, ego_weights);
+    ego_req.warm_start =
+        members(Role::kEgo, best_members(Role::kEgo, opp_weights, options_.warm_members));
+    opp_req.warm_start =
+        members(Role::kOpp, best_members(Role::kOpp, ego_weights, options_.warm_members));
   }
 
   auto [ego_br, opp_br] =
@@ -294,20 +273,8 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
       mixture(Role::kEgo, std::vector<double>(ego_.size(), 1.0 / ego_.size()));
   const policies::MixturePolicy every_opp =
       mixture(Role::kOpp, std::vector<double>(opp_.size(), 1.0 / opp_.size()));
-  BrRequest robust_ego{&scenario_,
-                       options_.init,
-                       Role::kEgo,
-                       &every_opp,
-                       derived_seed(options_.seed, slot, Role::kEgo),
-                       robust_warm[0],
-                       progress_};
-  BrRequest robust_opp{&scenario_,
-                       options_.init,
-                       Role::kOpp,
-                       &every_ego,
-                       derived_seed(options_.seed, slot, Role::kOpp),
-                       robust_warm[1],
-                       progress_};
+  BrRequest robust_ego = request(Role::kEgo, every_opp, slot, robust_warm[0]);
+  BrRequest robust_opp = request(Role::kOpp, every_ego, slot, robust_warm[1]);
   robust_ego.worst_case_temperature = options_.robust_temperature;
   robust_opp.worst_case_temperature = options_.robust_temperature;
   auto [ego_robust, opp_robust] =
@@ -321,6 +288,25 @@ void StlFspProblem::add_best_responses(const std::vector<double>& ego_weights,
   }
   last_robust_ego_ = std::move(ego_robust);
   last_robust_opp_ = std::move(opp_robust);
+}
+
+BrRequest StlFspProblem::request(Role role, const policies::MixturePolicy& against, size_t slot,
+                                 std::optional<policies::LstmStack> warm_start) const {
+  BrRequest req;
+  req.scenario = &scenario_;
+  req.init = options_.init;
+  req.role = role;
+  req.opponent = &against;
+  req.seed = derived_seed(options_.seed, slot, role);
+  req.warm_start = std::move(warm_start);
+  req.progress = progress_;
+  return req;
+}
+
+policies::LstmStack StlFspProblem::members(Role role, const std::vector<size_t>& indices) const {
+  std::vector<policies::LstmStack> chosen;
+  for (const size_t i : indices) chosen.push_back(population(role)[i]);
+  return policies::LstmStack::concat(chosen);
 }
 
 std::vector<size_t> StlFspProblem::best_guaranteed_members(Role role, size_t count) {

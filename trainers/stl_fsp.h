@@ -155,6 +155,11 @@ class StlFspProblem final : public FspProblem {
   double best_response_noise() const {
     return options_.deterministic_best_responses ? 0.0 : options_.action_noise;
   }
+  // A request for `role`'s member at population slot `slot` (its seed) against `against`.
+  BrRequest request(Role role, const policies::MixturePolicy& against, size_t slot,
+                    std::optional<policies::LstmStack> warm_start) const;
+  // `role`'s members at `indices`, in that order, as one stack (warm starts).
+  policies::LstmStack members(Role role, const std::vector<size_t>& indices) const;
   // The indices of `role`'s `count` members (all, if fewer) with the best worst case
   // against the other's whole population in the restricted game, best first.
   std::vector<size_t> best_guaranteed_members(Role role, size_t count);
